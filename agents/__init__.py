@@ -1,0 +1,1 @@
+"""Policies for hazard-search: the MI-gradient reference controller, heuristics and PPO."""
