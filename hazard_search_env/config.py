@@ -1,0 +1,274 @@
+"""One frozen, validated configuration for the hazard world, the filters and the environment.
+
+Defaults follow Sec. VI of the paper where it says, and ``DESIGN.md`` where it is silent.  Every
+field is checked in ``__post_init__``; a bad value raises ``ValueError`` naming the field and its
+allowed range.  Derived objects (the point models, the grid sizes) are properties, never stored
+copies.  ``to_dict``/``from_dict`` round-trip the config (for saving it next to a trained model);
+an unknown key raises.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from .models import TruncatedGaussian
+
+__all__ = ["HazardSearchConfig", "REFINE_RULES", "REWARD_MODES", "APPROXIMATIONS"]
+
+REFINE_RULES = ("paper", "conserving")
+REWARD_MODES = ("mi", "entropy")
+APPROXIMATIONS = ("full", "sn", "pw", "fi", "ff")
+PRIORS = ("cardinality", "sets")
+
+
+def _check_range(name, value, low=None, high=None, low_open=False, high_open=False, integer=False):
+    if integer:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+    elif isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    too_low = low is not None and (value <= low if low_open else value < low)
+    too_high = high is not None and (value >= high if high_open else value > high)
+    if too_low or too_high:
+        lb = "(" if (low_open or low is None) else "["
+        rb = ")" if (high_open or high is None) else "]"
+        lo = "-inf" if low is None else low
+        hi = "inf" if high is None else high
+        raise ValueError(f"{name} must lie in {lb}{lo}, {hi}{rb}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class HazardSearchConfig:
+    """Scenario, model, filter and environment parameters (all SI units: metres, steps).
+
+    World
+    -----
+    width, height : size of the world ``[0, W] x [0, H]`` (default 20 m x 20 m).
+    n_robots : team size (default 4).
+    base_station : where replacement robots start, ``(1, 1)`` (Sec. VI).
+    n_targets, n_hazards : fixed true counts, or ``None`` to draw ``1..max_targets`` and
+        ``0..max_hazards`` uniformly at reset.
+    target_min_separation : minimum distance between true targets (>= the smallest leaf).
+    hazard_base_clearance : minimum distance of a true hazard from the base station.
+    start_arc_radius : robots start spread on an arc of this radius around the base station.
+
+    Models (Sec. VI)
+    ----------------
+    sensor_p_fn, sensor_sigma, sensor_radius : target sensor ``g_s`` (0.05, 2 m, 6 m).
+    hazard_p_s, hazard_sigma, hazard_radius : failure model ``g_h`` (0.1, 1.5 m, 2 m); peak
+        failure probability ``1 - p_s`` (our reading of the paper).
+    p_fp : false-positive probability (0.01).  p_f : failure probability from other causes (0.001).
+    sample_spacing : sample-point lattice spacing in cells (eqs. 7-8), <= ``hazard_sigma / 2``.
+
+    Filters (Sec. III, V)
+    ---------------------
+    max_targets, max_hazards : ``k_max`` of the target and hazard RFS (4 and 2).
+    prior : ``"cardinality"`` (uniform over 0..k_max, then within) or ``"sets"``.
+    root_cells : the target quadtree's initial grid (4 x 4 cells of 5 m).
+    min_leaf_size : smallest leaf side (1.25 m).  max_leaves : cap on target cells (48).
+    tau_o, tau_e : refine above ``tau_o``, merge four siblings all below ``tau_e``.
+    refine_rule : ``"paper"`` (Alg. 4 + symmetric Alg. 3) or ``"conserving"``.
+    conserving_multi_share : share of a split parent's mass given to multi-child sets.
+    hazard_cells : the fixed hazard grid (8 x 8 cells of 2.5 m).
+
+    Control and communication (Sec. II-E, IV)
+    -----------------------------------------
+    step_size : ``k`` of eq. 23 (0.5 m).  epsilon : ``epsilon`` of eq. 23 (1e-6).
+    comm_radius : disk-model communication radius ``R_c`` (12 m).
+    approximation : MI approximation for the reference controller (``"ff"``).
+
+    Environment
+    -----------
+    max_cycles : truncation length in steps.  shared_belief : one team belief (centralized).
+    reward_mode : ``"mi"`` (expected information gain) or ``"entropy"`` (realized entropy drop).
+    team_reward : every robot receives the mean of the robots' rewards.
+    failure_penalty : subtracted from a robot's reward when it fails.
+    terminate_on_confidence : end the episode once every robot's entropy is below
+        ``confidence_entropy`` (nats).
+    metrics_every : compute OSPA/GOSPA in ``infos`` every this many steps (and the last step).
+    """
+
+    # world
+    width: float = 20.0
+    height: float = 20.0
+    n_robots: int = 4
+    base_station: tuple[float, float] = (1.0, 1.0)
+    n_targets: int | None = None
+    n_hazards: int | None = None
+    target_min_separation: float = 2.0
+    hazard_base_clearance: float = 4.0
+    start_arc_radius: float = 1.0
+    # models
+    sensor_p_fn: float = 0.05
+    sensor_sigma: float = 2.0
+    sensor_radius: float = 6.0
+    hazard_p_s: float = 0.1
+    hazard_sigma: float = 1.5
+    hazard_radius: float = 2.0
+    p_fp: float = 0.01
+    p_f: float = 0.001
+    sample_spacing: float = 0.75
+    # filters
+    max_targets: int = 4
+    max_hazards: int = 2
+    prior: str = "cardinality"
+    root_cells: tuple[int, int] = (4, 4)
+    min_leaf_size: float = 1.25
+    max_leaves: int = 48
+    tau_o: float = 0.6
+    tau_e: float = 0.05
+    refine_rule: str = "paper"
+    conserving_multi_share: float = 0.05
+    hazard_cells: tuple[int, int] = (8, 8)
+    # control and communication
+    step_size: float = 0.5
+    epsilon: float = 1e-6
+    comm_radius: float = 12.0
+    approximation: str = "ff"
+    # environment
+    max_cycles: int = 200
+    shared_belief: bool = False
+    reward_mode: str = "mi"
+    team_reward: bool = False
+    failure_penalty: float = 1.0
+    terminate_on_confidence: bool = False
+    confidence_entropy: float = 0.5
+    metrics_every: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "base_station", _pair("base_station", self.base_station, float))
+        object.__setattr__(self, "root_cells", _pair("root_cells", self.root_cells, int))
+        object.__setattr__(self, "hazard_cells", _pair("hazard_cells", self.hazard_cells, int))
+        r = _check_range
+        r("width", self.width, 0, low_open=True)
+        r("height", self.height, 0, low_open=True)
+        r("n_robots", self.n_robots, 1, 64, integer=True)
+        bx, by = self.base_station
+        if not (0 <= bx <= self.width and 0 <= by <= self.height):
+            raise ValueError(
+                f"base_station must lie in [0, {self.width}] x [0, {self.height}], "
+                f"got {self.base_station}"
+            )
+        r("max_targets", self.max_targets, 0, 6, integer=True)
+        r("max_hazards", self.max_hazards, 0, 4, integer=True)
+        if self.n_targets is not None:
+            r("n_targets", self.n_targets, 0, self.max_targets, integer=True)
+        if self.n_hazards is not None:
+            r("n_hazards", self.n_hazards, 0, self.max_hazards, integer=True)
+        r("target_min_separation", self.target_min_separation, 0)
+        r("hazard_base_clearance", self.hazard_base_clearance, 0)
+        r("start_arc_radius", self.start_arc_radius, 0)
+        r("sensor_p_fn", self.sensor_p_fn, 0, 1, high_open=True)
+        r("sensor_sigma", self.sensor_sigma, 0, low_open=True)
+        r("sensor_radius", self.sensor_radius, 0, low_open=True)
+        r("hazard_p_s", self.hazard_p_s, 0, 1)
+        r("hazard_sigma", self.hazard_sigma, 0, low_open=True)
+        r("hazard_radius", self.hazard_radius, 0, low_open=True)
+        r("p_fp", self.p_fp, 0, 1, low_open=True, high_open=True)
+        r("p_f", self.p_f, 0, 1, low_open=True, high_open=True)
+        r("sample_spacing", self.sample_spacing, 0, self.hazard_sigma / 2, low_open=True)
+        if self.prior not in PRIORS:
+            raise ValueError(f"prior must be one of {PRIORS}, got {self.prior!r}")
+        for name in ("root_cells", "hazard_cells"):
+            nx, ny = getattr(self, name)
+            r(f"{name}[0]", nx, 1, 64, integer=True)
+            r(f"{name}[1]", ny, 1, 64, integer=True)
+        r("min_leaf_size", self.min_leaf_size, 0, min(self.root_cell_size), low_open=True)
+        n_root = self.root_cells[0] * self.root_cells[1]
+        r("max_leaves", self.max_leaves, max(n_root, 1), 96, integer=True)
+        r("tau_o", self.tau_o, 0, 1, low_open=True, high_open=True)
+        r("tau_e", self.tau_e, 0, self.tau_o, low_open=True, high_open=True)
+        if self.refine_rule not in REFINE_RULES:
+            raise ValueError(f"refine_rule must be one of {REFINE_RULES}, got {self.refine_rule!r}")
+        r("conserving_multi_share", self.conserving_multi_share, 0, 1, high_open=True)
+        r("step_size", self.step_size, 0, low_open=True)
+        r("epsilon", self.epsilon, 0, low_open=True)
+        r("comm_radius", self.comm_radius, 0)
+        if self.approximation not in APPROXIMATIONS:
+            raise ValueError(
+                f"approximation must be one of {APPROXIMATIONS}, got {self.approximation!r}"
+            )
+        r("max_cycles", self.max_cycles, 1, integer=True)
+        if not isinstance(self.shared_belief, bool):
+            raise ValueError(f"shared_belief must be a bool, got {self.shared_belief!r}")
+        if self.reward_mode not in REWARD_MODES:
+            raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
+        for name in ("team_reward", "terminate_on_confidence"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        r("failure_penalty", self.failure_penalty, 0)
+        r("confidence_entropy", self.confidence_entropy, 0, low_open=True)
+        r("metrics_every", self.metrics_every, 1, integer=True)
+
+    # ---- derived values -------------------------------------------------------------------
+    @property
+    def sensor_model(self) -> TruncatedGaussian:
+        """The target sensor ``g_s`` (Sec. VI)."""
+        return TruncatedGaussian(self.sensor_p_fn, self.sensor_sigma, self.sensor_radius)
+
+    @property
+    def failure_model(self) -> TruncatedGaussian:
+        """The failure model ``g_h`` (Sec. VI); peak failure probability ``1 - hazard_p_s``."""
+        return TruncatedGaussian(self.hazard_p_s, self.hazard_sigma, self.hazard_radius)
+
+    @property
+    def root_cell_size(self) -> tuple[float, float]:
+        """Side lengths of the target quadtree's root cells."""
+        return (self.width / self.root_cells[0], self.height / self.root_cells[1])
+
+    @property
+    def hazard_cell_size(self) -> tuple[float, float]:
+        """Side lengths of the hazard grid's cells."""
+        return (self.width / self.hazard_cells[0], self.height / self.hazard_cells[1])
+
+    @property
+    def agents(self) -> list[str]:
+        """Agent ids ``robot_0 .. robot_{n-1}``."""
+        return [f"robot_{i}" for i in range(self.n_robots)]
+
+    # ---- (de)serialization ------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-friendly dict of every field (tuples become lists)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> HazardSearchConfig:
+        """Build a config from ``to_dict`` output; unknown keys raise ``ValueError``."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise ValueError(f"unknown config keys: {sorted(unknown)}; allowed: {sorted(names)}")
+        return cls(**data)
+
+    def replace(self, **changes: Any) -> HazardSearchConfig:
+        """A copy with ``changes`` applied (validated; unknown keys raise)."""
+        names = {f.name for f in dataclasses.fields(self)}
+        unknown = set(changes) - names
+        if unknown:
+            raise ValueError(f"unknown config keys: {sorted(unknown)}; allowed: {sorted(names)}")
+        return dataclasses.replace(self, **changes)
+
+
+def _pair(name: str, value, kind) -> tuple:
+    try:
+        a, b = value
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a pair, got {value!r}") from exc
+    if kind is int:
+        for v in (a, b):
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ValueError(f"{name} must hold integers, got {value!r}")
+        return (int(a), int(b))
+    for v in (a, b):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{name} must hold finite numbers, got {value!r}")
+    return (float(a), float(b))
