@@ -1,0 +1,79 @@
+"""The disk-model communication protocol of Alg. 1 (Sec. II-E).
+
+Nodes are the robots ``0..n-1`` plus the static base station (node ``n``).  Two nodes within
+``R_c`` of each other are in contact; at each contact each sends the other its *own* measurements
+taken since their last contact (Alg. 1, lines 4-8), so measurements travel one hop, from the
+robot that took them.  A robot's failure, with its last position, is observed by the nodes within
+``R_c`` of it at that time and by the base station, which hears every robot's heartbeat.  The
+measurements a robot had not shared when it failed are lost with it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .world import Measurement
+
+__all__ = ["Communication", "disk_adjacency"]
+
+
+def disk_adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
+    """Boolean ``(N, N)`` adjacency of the disk model: ``|q_i - q_j| <= R_c``, no self-loops."""
+    p = np.asarray(positions, dtype=np.float64)
+    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1)
+    adj = d <= radius
+    np.fill_diagonal(adj, False)
+    return adj
+
+
+class Communication:
+    """Last-contact bookkeeping and message routing of Alg. 1.
+
+    Parameters
+    ----------
+    n_robots : int
+        Number of robots; node ``n_robots`` is the base station.
+    radius : float
+        Communication radius ``R_c`` in metres.
+    """
+
+    def __init__(self, n_robots: int, radius: float) -> None:
+        self.n_robots = int(n_robots)
+        self.radius = float(radius)
+        n = self.n_robots + 1
+        self.last_contact = np.full((n, n), -1, dtype=np.int64)
+        self.own_logs: list[list[Measurement]] = [[] for _ in range(self.n_robots)]
+
+    @property
+    def base(self) -> int:
+        """Node index of the base station."""
+        return self.n_robots
+
+    def record(self, m: Measurement) -> None:
+        """Add robot ``m.robot``'s own new measurement to its outbox log."""
+        self.own_logs[m.robot].append(m)
+
+    def forget(self, robot: int) -> None:
+        """A robot failed: its unshared log is lost and its contact times reset."""
+        self.own_logs[robot] = []
+        self.last_contact[robot, :] = -1
+        self.last_contact[:, robot] = -1
+
+    def exchange(self, t: int, node_positions: np.ndarray) -> tuple[np.ndarray, list[list]]:
+        """Run Alg. 1 at step ``t`` for nodes at ``node_positions (n + 1, 2)``.
+
+        Returns the adjacency used and, for every node, the list of measurements it receives
+        (other robots' own measurements taken after their last contact with it).
+        """
+        adj = disk_adjacency(node_positions, self.radius)
+        inbox: list[list[Measurement]] = [[] for _ in range(self.n_robots + 1)]
+        for i, j in zip(*np.nonzero(np.triu(adj))):
+            tau = self.last_contact[i, j]
+            if tau >= t:
+                continue
+            if i < self.n_robots:
+                inbox[j].extend(m for m in self.own_logs[i] if m.step > tau)
+            if j < self.n_robots:
+                inbox[i].extend(m for m in self.own_logs[j] if m.step > tau)
+            self.last_contact[i, j] = self.last_contact[j, i] = t
+        return adj, inbox

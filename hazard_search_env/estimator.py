@@ -1,0 +1,197 @@
+"""One robot's belief: target quadtree + target RFS, hazard grid + hazard RFS, measurement log.
+
+The two filters are independent given the measurements (Theorem 1 of [12], Sec. III), so each is
+updated on its own: the hazard RFS by every measurement's failure status with ``P(f_i | H)``
+(eqs. 2, 10), the target RFS by the working robots' detections with ``P(z_i | f_i = 0, X)``
+(eqs. 3, 9); a failed robot gives no target information.  A batch of measurements is applied as
+one product of likelihoods, which equals applying them one by one in any order (eq. 11).  After
+each batch the target grid adapts (Sec. V): merge first, then refine.
+
+Every measurement has a unique key ``(robot, incarnation, step)``; a key is incorporated at most
+once, whichever way it arrives (own reading, Alg. 1 exchange, failure notice).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import rfs
+from .config import HazardSearchConfig
+from .models import cell_average, cell_average_and_gradient
+from .quadtree import Quadtree, cells_to_refine
+from .world import Measurement
+
+__all__ = ["Estimator", "IncorporateResult"]
+
+
+@dataclass(frozen=True)
+class IncorporateResult:
+    """What one :meth:`Estimator.incorporate` call did.
+
+    ``entropy_before`` and ``entropy_measured`` are the target-set entropies (nats) before and
+    after the Bayes update, both on the grid as it was before adaptation, so their difference is
+    the information the measurements brought and excludes the entropy that refinement or merging
+    creates or removes.  ``entropy_after`` is the entropy after adaptation.
+    """
+
+    n_new: int
+    entropy_before: float
+    entropy_measured: float
+    entropy_after: float
+    splits: int
+    merges: int
+
+
+class Estimator:
+    """A robot's (or the base station's, or the team's) belief about targets and hazards.
+
+    Parameters
+    ----------
+    config : HazardSearchConfig
+        Grid, model and filter parameters.
+
+    Attributes
+    ----------
+    tree : Quadtree
+        The adaptive target decomposition; its leaf order is the target label order.
+    targets : rfs.RFSDistribution
+        ``phi``, the distribution over sets of target cells (at most ``max_targets``).
+    hazard_grid : Quadtree
+        The fixed hazard grid (``hazard_cells``); never adapted.
+    hazards : rfs.RFSDistribution
+        ``psi``, the distribution over sets of hazard cells (at most ``max_hazards``).
+    log : list of Measurement
+        Everything incorporated, in the order it arrived.
+    """
+
+    def __init__(self, config: HazardSearchConfig) -> None:
+        c = config
+        self.config = c
+        self.tree = Quadtree(c.width, c.height, c.root_cells, c.min_leaf_size, c.max_leaves,
+                             c.sample_spacing)
+        hx, hy = c.hazard_cells
+        self.hazard_grid = Quadtree(c.width, c.height, c.hazard_cells, min(c.hazard_cell_size),
+                                    hx * hy, c.sample_spacing)
+        self.targets = rfs.RFSDistribution.uniform_prior(self.tree.n_leaves, c.max_targets,
+                                                         kind=c.prior)
+        self.hazards = rfs.RFSDistribution.uniform_prior(self.hazard_grid.n_leaves,
+                                                         c.max_hazards, kind=c.prior)
+        self.log: list[Measurement] = []
+        self.keys: set[tuple[int, int, int]] = set()
+        self._sensor = c.sensor_model
+        self._failure = c.failure_model
+
+    # ---- cell-averaged models on this belief's grids (eqs. 7-8) ---------------------------
+    def mu(self, q) -> np.ndarray:
+        """``mu (n, m_T)`` on the current target leaves (eq. 8)."""
+        return cell_average(self._sensor, q, self.tree.samples)
+
+    def alpha(self, q) -> np.ndarray:
+        """``alpha (n, m_H)`` on the hazard grid (eq. 7)."""
+        return cell_average(self._failure, q, self.hazard_grid.samples)
+
+    def mu_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """``mu (n, m_T)`` and ``dmu (n, m_T, 2)``."""
+        return cell_average_and_gradient(self._sensor, q, self.tree.samples)
+
+    def alpha_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """``alpha (n, m_H)`` and ``dalpha (n, m_H, 2)``."""
+        return cell_average_and_gradient(self._failure, q, self.hazard_grid.samples)
+
+    # ---- filtering (eqs. 9-11) ------------------------------------------------------------
+    def incorporate(self, measurements: Iterable[Measurement], adapt: bool = True
+                    ) -> IncorporateResult:
+        """Apply every not-yet-seen measurement in one batch, then adapt the grid.
+
+        Order does not matter (eq. 11).  Duplicate keys (already incorporated, or repeated in
+        the batch) are skipped.
+        """
+        new: list[Measurement] = []
+        for m in measurements:
+            if m.key not in self.keys:
+                self.keys.add(m.key)
+                new.append(m)
+        h0 = self.targets.entropy()
+        if not new:
+            return IncorporateResult(0, h0, h0, h0, 0, 0)
+        self.log.extend(new)
+        q = np.array([m.position for m in new], dtype=np.float64)
+        z = np.array([m.z for m in new], dtype=np.int64)
+        f = np.array([m.f for m in new], dtype=np.int64)
+        c = self.config
+        self.hazards.update(
+            rfs.joint_survival_likelihood(self.hazards.sets, self.alpha(q), f, c.p_f)
+        )
+        working = f == 0
+        if working.any():
+            self.targets.update(
+                rfs.joint_detection_likelihood(self.targets.sets, self.mu(q[working]),
+                                               z[working], c.p_fp)
+            )
+        h1 = self.targets.entropy()
+        splits = merges = 0
+        if adapt:
+            splits, merges = self.adapt()
+        h2 = self.targets.entropy() if (splits or merges) else h1
+        return IncorporateResult(len(new), h0, h1, h2, splits, merges)
+
+    # ---- grid adaptation (Sec. V-A, Fig. 3) -------------------------------------------------
+    def adapt(self) -> tuple[int, int]:
+        """Merge sibling quadruples all below ``tau_e``, then refine leaves above ``tau_o``.
+
+        Refinement repeats until no splittable leaf exceeds ``tau_o``; the most occupied leaf
+        goes first, so at the ``max_leaves`` cap the most occupied leaves are the ones refined.
+        Returns the numbers of splits and merges.
+        """
+        c = self.config
+        merges = 0
+        while True:
+            occ = self.targets.occupancy()
+            group = next((g for g in self.tree.sibling_groups() if np.all(occ[g] < c.tau_e)), None)
+            if group is None:
+                break
+            self.targets = self.targets.merge_cells(group)
+            self.tree.merge(group)
+            merges += 1
+        splits = 0
+        while True:
+            occ = self.targets.occupancy()
+            label = next((int(j) for j in cells_to_refine(occ, c.tau_o)
+                          if self.tree.can_split(int(j))), None)
+            if label is None:
+                break
+            self.targets = self.targets.split_cell(
+                label, 4, rule=c.refine_rule, multi_share=c.conserving_multi_share
+            )
+            self.tree.split(label)
+            splits += 1
+        return splits, merges
+
+    # ---- summaries ----------------------------------------------------------------------------
+    def entropy(self) -> float:
+        """Entropy of the target-set distribution ``phi`` in nats."""
+        return self.targets.entropy()
+
+    def expected_targets(self) -> float:
+        """``E|X|`` under ``phi``."""
+        return float(self.targets.expected_cardinality())
+
+    def map_positions(self) -> np.ndarray:
+        """The MAP target set as the centres of its cells, ``(|X_MAP|, 2)``."""
+        labels = np.asarray(self.targets.map_set(), dtype=np.intp)
+        return self.tree.centers[labels] if labels.size else np.zeros((0, 2))
+
+    def copy(self) -> Estimator:
+        """An exact, independent copy (arrays copied, immutable records shared)."""
+        new = object.__new__(Estimator)
+        new.__dict__.update(self.__dict__)
+        new.tree = self.tree.copy()
+        new.hazard_grid = self.hazard_grid  # never mutated
+        new.targets = self.targets.copy()
+        new.hazards = self.hazards.copy()
+        new.log = list(self.log)
+        new.keys = set(self.keys)
+        return new

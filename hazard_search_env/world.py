@@ -1,0 +1,191 @@
+"""Ground truth of the hazard world: targets, hazards, robots, and sampling of ``z`` and ``f``.
+
+The world is continuous (point models ``g_s``, ``g_h`` of Sec. VI over the true positions); the
+beliefs are discrete.  All randomness comes from the generator passed in (the env's, seeded by
+``reset(seed=...)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import as_float_array
+from .config import HazardSearchConfig
+
+__all__ = ["Measurement", "World", "start_positions"]
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One robot's reading at one step, the unit that Alg. 1 exchanges.
+
+    Attributes
+    ----------
+    key : (robot, incarnation, step)
+        Unique identity; an estimator never incorporates a key twice.
+    position : (x, y)
+        Where the robot was when it measured (or failed).
+    z : int
+        Binary detection (0 for a failed robot, which gives no target information).
+    f : int
+        Failure status: 1 if the robot failed at this step (its position is then the failure site).
+    """
+
+    key: tuple[int, int, int]
+    position: tuple[float, float]
+    z: int
+    f: int
+
+    @property
+    def robot(self) -> int:
+        return self.key[0]
+
+    @property
+    def step(self) -> int:
+        return self.key[2]
+
+
+def start_positions(config: HazardSearchConfig, n: int | None = None) -> np.ndarray:
+    """Robots spread on a quarter arc of ``start_arc_radius`` around the base station.
+
+    Identical starts would give identical gradients, so the team starts spread; the arc opens
+    towards the world's interior and is clipped to the world.
+    """
+    n = config.n_robots if n is None else n
+    bx, by = config.base_station
+    cx, cy = config.width / 2, config.height / 2
+    heading = np.arctan2(cy - by, cx - bx)
+    angles = heading + np.linspace(-np.pi / 4, np.pi / 4, n) if n > 1 else np.array([heading])
+    pos = np.column_stack(
+        [bx + config.start_arc_radius * np.cos(angles), by + config.start_arc_radius * np.sin(angles)]
+    )
+    return clip_to_world(pos, config)
+
+
+def clip_to_world(pos: np.ndarray, config: HazardSearchConfig) -> np.ndarray:
+    """Clip positions ``(n, 2)`` to ``[0, W] x [0, H]``."""
+    return np.clip(pos, [0.0, 0.0], [config.width, config.height])
+
+
+class World:
+    """The true state: targets, hazards, robot positions, incarnations and trajectories.
+
+    Parameters
+    ----------
+    config : HazardSearchConfig
+        Scenario parameters.
+    rng : numpy.random.Generator
+        The one source of randomness.
+    targets, hazards, robots : array_like, optional
+        Fix the true targets ``(T, 2)``, hazards ``(K, 2)`` or robot starts ``(n, 2)``;
+        otherwise drawn as the config says.
+    """
+
+    def __init__(self, config: HazardSearchConfig, rng: np.random.Generator, targets=None,
+                 hazards=None, robots=None) -> None:
+        self.config = config
+        self.rng = rng
+        self.sensor = config.sensor_model
+        self.failure = config.failure_model
+        self.targets = (self._draw_targets() if targets is None
+                        else self._check_points("targets", targets, config.max_targets))
+        self.hazards = (self._draw_hazards() if hazards is None
+                        else self._check_points("hazards", hazards, None))
+        if robots is None:
+            self.positions = start_positions(config)
+        else:
+            self.positions = self._check_points("robots", robots, None)
+            if len(self.positions) != config.n_robots:
+                raise ValueError(
+                    f"robots must hold n_robots={config.n_robots} positions, "
+                    f"got {len(self.positions)}"
+                )
+        self.incarnation = np.zeros(config.n_robots, dtype=np.int64)
+        self.failures = np.zeros(config.n_robots, dtype=np.int64)
+        self.trajectories: list[list[tuple[float, float]]] = [
+            [tuple(p)] for p in self.positions
+        ]
+
+    # ---- ground truth -------------------------------------------------------------------------
+    def _check_points(self, name, pts, max_n):
+        arr = np.asarray(pts, dtype=np.float64)
+        arr = np.zeros((0, 2)) if arr.size == 0 else as_float_array(name, arr, ndim=2, last=2)
+        c = self.config
+        if np.any(arr < 0) or np.any(arr[:, 0] > c.width) or np.any(arr[:, 1] > c.height):
+            raise ValueError(f"{name} must lie in [0, {c.width}] x [0, {c.height}]")
+        if max_n is not None and len(arr) > max_n:
+            raise ValueError(f"{name} may hold at most {max_n} points, got {len(arr)}")
+        return arr
+
+    def _draw_targets(self) -> np.ndarray:
+        c = self.config
+        n = self.rng.integers(1, c.max_targets + 1) if c.n_targets is None else c.n_targets
+        sep = max(c.target_min_separation, c.min_leaf_size)
+        return self._rejection_sample(n, lambda p, acc: all(
+            np.linalg.norm(p - a) >= sep for a in acc))
+
+    def _draw_hazards(self) -> np.ndarray:
+        c = self.config
+        n = self.rng.integers(0, c.max_hazards + 1) if c.n_hazards is None else c.n_hazards
+        base = np.asarray(c.base_station)
+        return self._rejection_sample(
+            n, lambda p, acc: np.linalg.norm(p - base) >= c.hazard_base_clearance
+            and all(np.linalg.norm(p - a) >= c.hazard_radius for a in acc))
+
+    def _rejection_sample(self, n, ok) -> np.ndarray:
+        c = self.config
+        acc: list[np.ndarray] = []
+        for _ in range(10_000):
+            if len(acc) == n:
+                break
+            p = self.rng.uniform([0.0, 0.0], [c.width, c.height])
+            if ok(p, acc):
+                acc.append(p)
+        if len(acc) < n:
+            raise ValueError("could not place the true targets/hazards with the given spacing")
+        return np.array(acc).reshape(-1, 2)
+
+    # ---- dynamics and sensing -----------------------------------------------------------------
+    def move(self, actions: np.ndarray) -> None:
+        """Move every robot by ``k a / max(1, |a|)``, clipped to the world (``actions (n, 2)``)."""
+        a = np.asarray(actions, dtype=np.float64)
+        norm = np.maximum(1.0, np.linalg.norm(a, axis=1, keepdims=True))
+        self.positions = clip_to_world(
+            self.positions + self.config.step_size * a / norm, self.config
+        )
+        for traj, p in zip(self.trajectories, self.positions):
+            traj.append(tuple(p))
+
+    def failure_probability(self, q=None) -> np.ndarray:
+        """``1 - (1 - p_f) prod_h (1 - g_h(q_i, h))`` over the true hazards, ``(n,)``."""
+        q = self.positions if q is None else np.asarray(q, dtype=np.float64)
+        survive = np.prod(1.0 - self.failure(q, self.hazards), axis=1) if len(self.hazards) else 1.0
+        return 1.0 - (1.0 - self.config.p_f) * survive
+
+    def detection_probability(self, q=None) -> np.ndarray:
+        """``1 - (1 - p_fp) prod_x (1 - g_s(q_i, x))`` over the true targets, ``(n,)``."""
+        q = self.positions if q is None else np.asarray(q, dtype=np.float64)
+        miss = np.prod(1.0 - self.sensor(q, self.targets), axis=1) if len(self.targets) else 1.0
+        return 1.0 - (1.0 - self.config.p_fp) * miss
+
+    def sense(self) -> tuple[np.ndarray, np.ndarray]:
+        """Sample failures ``f`` then detections ``z`` (0 for failed robots), both ``(n,) int``.
+
+        Two uniform draws per robot are taken every step whatever happens, so the random stream
+        does not depend on the outcomes (helps reproducibility across code changes).
+        """
+        u = self.rng.random((2, self.config.n_robots))
+        f = (u[0] < self.failure_probability()).astype(np.int64)
+        z = ((u[1] < self.detection_probability()) & (f == 0)).astype(np.int64)
+        self.failures += f
+        return f, z
+
+    def replace(self, i: int) -> None:
+        """Replace failed robot ``i`` by a new one at the base station (new incarnation)."""
+        self.incarnation[i] += 1
+        self.positions = self.positions.copy()
+        self.positions[i] = self.config.base_station
+        self.trajectories[i].append((np.nan, np.nan))  # break in the drawn path
+        self.trajectories[i].append(tuple(self.positions[i]))

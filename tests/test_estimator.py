@@ -1,0 +1,101 @@
+"""A robot's estimator: batch == sequential (eq. 11), dedup by key, exact copies, grid adaption."""
+
+import numpy as np
+import pytest
+
+from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.estimator import Estimator
+from hazard_search_env.world import Measurement
+
+CFG = HazardSearchConfig(max_targets=2, max_hazards=1)
+
+
+def readings(n, seed=0, robot=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for t in range(n):
+        q = rng.uniform(0, 20, 2)
+        f = int(rng.random() < 0.1)
+        z = 0 if f else int(rng.random() < 0.3)
+        out.append(Measurement((robot + t % 3, 0, t), (float(q[0]), float(q[1])), z, f))
+    return out
+
+
+def test_batch_equals_sequential_in_any_order():
+    ms = readings(12)
+    a = Estimator(CFG)
+    a.incorporate(ms, adapt=False)
+    b = Estimator(CFG)
+    for m in reversed(ms):
+        b.incorporate([m], adapt=False)
+    np.testing.assert_allclose(a.targets.probs, b.targets.probs, atol=1e-12)
+    np.testing.assert_allclose(a.hazards.probs, b.hazards.probs, atol=1e-12)
+
+
+def test_batch_equals_independent_brute_force_posterior():
+    """Target posterior against a direct product of eq. 3 likelihoods over the prior."""
+    ms = readings(6, seed=3)
+    e = Estimator(CFG)
+    prior = e.targets.probs.copy()
+    sets = e.targets.sets
+    e.incorporate(ms, adapt=False)
+    post = prior.copy()
+    model = CFG.sensor_model
+    samples = e.tree.samples
+    for m in ms:
+        if m.f:
+            continue
+        g = model(np.array([m.position]), samples.points)[0]
+        mu = np.add.reduceat(g, samples.offsets[:-1]) / samples.counts
+        for s in range(len(sets)):
+            p0 = (1 - CFG.p_fp) * np.prod([1 - mu[j] for j in sets[s] if j >= 0])
+            post[s] *= p0 if m.z == 0 else 1 - p0
+    post /= post.sum()
+    np.testing.assert_allclose(e.targets.probs, post, atol=1e-12)
+
+
+def test_keys_are_incorporated_once():
+    ms = readings(5)
+    e = Estimator(CFG)
+    r1 = e.incorporate(ms + ms[:2], adapt=False)
+    assert r1.n_new == 5
+    p = e.targets.probs.copy()
+    r2 = e.incorporate(ms, adapt=False)
+    assert r2.n_new == 0
+    np.testing.assert_array_equal(e.targets.probs, p)
+    assert len(e.log) == 5
+
+
+def test_copy_is_exact_and_independent():
+    e = Estimator(CFG)
+    e.incorporate(readings(8))
+    c = e.copy()
+    np.testing.assert_array_equal(c.targets.probs, e.targets.probs)
+    assert c.tree.leaves == e.tree.leaves
+    c.incorporate(readings(4, seed=9, robot=5))
+    assert len(e.log) == 8
+    assert c.tree.leaves != e.tree.leaves or not np.array_equal(c.targets.probs, e.targets.probs)
+
+
+@pytest.mark.parametrize("rule", ["paper", "conserving"])
+def test_sitting_on_a_target_refines_the_grid_there(rule):
+    cfg = HazardSearchConfig(refine_rule=rule)
+    e = Estimator(cfg)
+    rng = np.random.default_rng(1)
+    target = np.array([7.3, 12.1])
+    model = cfg.sensor_model
+    peak = 0.0
+    for t in range(100):
+        q = target  # sitting on the target
+        p = 1 - (1 - cfg.p_fp) * (1 - model(q[None], target[None])[0, 0])
+        e.incorporate([Measurement((0, 0, t), tuple(q), int(rng.random() < p), 0)])
+        assert e.targets.n_cells == e.tree.n_leaves
+        lab = e.tree.locate(target[None])[0]
+        peak = max(peak, e.targets.occupancy()[lab])
+    # every ancestor of the target's leaf exceeded tau_o (that is what split it) ...
+    sx, sy = e.tree.leaf_size(e.tree.leaves[lab])
+    assert sx == pytest.approx(cfg.min_leaf_size)
+    # ... and so did the smallest leaf holding the target at some point
+    assert peak > cfg.tau_o
+    if rule == "conserving":  # the conserving split keeps the evidence: it stays above
+        assert e.targets.occupancy()[lab] > 0.9
