@@ -7,3 +7,17 @@ in Hazardous Environments", IEEE CDC 2012.
 """
 
 __version__ = "0.1.0"
+
+import gymnasium as _gym
+
+from .config import HazardSearchConfig
+
+__all__ = ["HazardSearchConfig", "__version__"]
+
+# Gymnasium 1.x has no entry-point plugins: register on import.
+for _id, _entry in (
+    ("HazardSearch-v0", "hazard_search_env.gym_env:HazardSearchGymEnv"),
+    ("HazardSearchTeam-v0", "hazard_search_env.gym_env:HazardSearchTeamGymEnv"),
+):
+    if _id not in _gym.registry:
+        _gym.register(id=_id, entry_point=_entry)

@@ -1,0 +1,413 @@
+"""The PettingZoo ``ParallelEnv`` adapter over the hazard world, the filters and Alg. 1."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from . import information
+from .comms import Communication
+from .config import HazardSearchConfig
+from .estimator import Estimator, IncorporateResult
+from .metrics import gospa, ospa
+from .observation import ObservationLayout, pixel_bounds, spread_over_pixels
+from .world import Measurement, World
+
+__all__ = ["HazardSearchParallelEnv"]
+
+
+class HazardSearchParallelEnv(ParallelEnv):
+    """Decentralized multi-robot target search with hazards (Dames et al., CDC 2012).
+
+    A team of robots with binary target detectors searches a ``W x H`` world for an unknown
+    number of targets while unseen hazards destroy robots that come near them.  Each robot keeps
+    its own FISST belief (a target RFS on an adaptive quadtree and a hazard RFS on a fixed grid),
+    fed by its own readings and by the disk-model exchange of Alg. 1; the base station at
+    ``base_station`` is a static node with its own belief, and a failed robot is replaced there at
+    the end of the step, under the same agent id, starting from a copy of the base's belief.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)`` per agent: a displacement direction.  The robot moves by
+    ``k a / max(1, |a|)`` metres (``k = step_size``, 0.5 m), clipped to the world.  Actions outside
+    the box are clipped; NaN actions raise ``ValueError``; a missing agent's action is zero.
+
+    ## Observation Space
+    A flat ``Box(float32)`` of size ``observation_layout.size``, the same for every agent and step,
+    with named channels (``env.observation_layout``, see :class:`.ObservationLayout`):
+    egocentric 1 m rasters over ``+-R`` of the robot's own target and hazard beliefs (expected
+    number per pixel), of the out-of-world mask and of the other robots it knows of (within
+    ``R_c``); a coarse global map of its own target and hazard beliefs; its own state (position,
+    time, steps since replaced, normalized).  Observations are fresh arrays.
+
+    ## Rewards
+    ``reward_mode="mi"`` (default): robot ``i`` receives the expected information gain of its own
+    measurement at its new position under its belief before this step's measurements,
+    ``I[X; z_i] = H[z_i] - H[z_i | X]`` with failure marginalized through its hazard belief
+    (eq. 6), so risk lowers it; ``reward_mode="entropy"``: the realized drop of its target entropy
+    from the measurements it incorporated this step (own and received), measured on the grid
+    before adaptation, so entropy created or removed by refinement or merging never counts.  A
+    robot that fails loses ``failure_penalty``.  ``team_reward=True`` gives every robot the mean.
+
+    ## Starting State
+    Targets: ``1..max_targets`` (or ``n_targets``) uniform in the world at least
+    ``max(target_min_separation, min_leaf_size)`` apart; hazards: ``0..max_hazards`` (or
+    ``n_hazards``) at least ``hazard_base_clearance`` from the base.  Robots on a small arc around
+    the base.  ``reset(options={"targets": ..., "hazards": ..., "robots": ...})`` fixes them.
+    Beliefs start at the prior (uniform cardinality, then uniform within).
+
+    ## Episode End
+    Truncation after ``max_cycles`` steps.  With ``terminate_on_confidence=True``, termination
+    once every robot's target entropy is below ``confidence_entropy`` nats.
+
+    ## Info
+    Per agent: ``entropy`` (nats), ``expected_targets``, ``map_targets`` (positions),
+    ``ospa`` and ``gospa`` (c = 10 m, p = 1; every ``metrics_every`` steps and at the last step,
+    else the last value), ``n_true_targets``, ``failed`` (this step), ``failures`` (so far),
+    ``n_cells``, ``splits``/``merges`` (this step), ``position``, and ``comm_graph`` (the
+    step's adjacency over robots, ``(n, n)`` bool).  The truth appears only here.
+
+    ## Beliefs
+    ``env.estimators[i]`` is robot ``i``'s :class:`.Estimator` (``tree``, ``targets``,
+    ``hazard_grid``, ``hazards``, ``log``); ``env.base_estimator`` the base station's; with
+    ``shared_belief=True`` all of them are one team estimator.  Treat them as read-only.
+
+    ## Arguments
+    ``config`` (a :class:`.HazardSearchConfig`) and/or any of its fields as keyword arguments;
+    ``render_mode`` in ``{"rgb_array", "human"}``.
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata = {
+        "name": "hazard_search_v0",
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, config: HazardSearchConfig | dict | None = None,
+                 render_mode: str | None = None, **kwargs: Any) -> None:
+        if config is None:
+            config = HazardSearchConfig()
+        elif isinstance(config, dict):
+            config = HazardSearchConfig.from_dict(config)
+        elif not isinstance(config, HazardSearchConfig):
+            raise ValueError(f"config must be a HazardSearchConfig or dict, got {type(config)}")
+        if kwargs:
+            config = config.replace(**kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.config = config
+        self.render_mode = render_mode
+        self.possible_agents = list(config.agents)
+        self.agents: list[str] = []
+        self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
+        self.observation_layout = ObservationLayout(config)
+        n = config.n_robots
+        self._observation_space = spaces.Box(
+            low=0.0, high=np.float32(config.max_targets + config.n_robots + 1),
+            shape=(self.observation_layout.size,), dtype=np.float32,
+        )
+        self._action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.state_space = spaces.Box(
+            low=0.0, high=np.float32(config.max_targets + config.n_robots + 1),
+            shape=(3 * n + 1 + n * 2 * int(np.prod(config.hazard_cells)),), dtype=np.float32,
+        )
+        self._global_pixels = pixel_bounds(np.zeros(2), config.hazard_cell_size,
+                                           config.hazard_cells)
+        self._np_random, _ = seeding.np_random(None)
+        self._fig = None
+        self.world: World | None = None
+        self.estimators: list[Estimator] = []
+        self.base_estimator: Estimator | None = None
+
+    # ---- spaces ---------------------------------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._action_space
+
+    def _check_agent(self, agent: str) -> int:
+        if agent not in self.agent_name_mapping:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return self.agent_name_mapping[agent]
+
+    # ---- reset ------------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._np_random, _ = seeding.np_random(seed)
+        options = dict(options or {})
+        allowed = {"targets", "hazards", "robots"}
+        unknown = set(options) - allowed
+        if unknown:  # PettingZoo's own checker passes arbitrary options: warn, do not fail
+            warnings.warn(f"ignoring unknown reset options {sorted(unknown)}; known: "
+                          f"{sorted(allowed)}", stacklevel=2)
+        cfg = self.config
+        self.world = World(cfg, self._np_random, targets=options.get("targets"),
+                           hazards=options.get("hazards"), robots=options.get("robots"))
+        self.comms = Communication(cfg.n_robots, cfg.comm_radius)
+        if cfg.shared_belief:
+            team = Estimator(cfg)
+            self.base_estimator = team
+            self.estimators = [team] * cfg.n_robots
+        else:
+            self.base_estimator = Estimator(cfg)
+            self.estimators = [Estimator(cfg) for _ in range(cfg.n_robots)]
+        self.agents = list(self.possible_agents)
+        self.t = 0
+        self.birth = np.zeros(cfg.n_robots, dtype=np.int64)
+        self.entropy_history: list[list[float]] = [[e.entropy()] for e in self.estimators]
+        self.cells_history: list[list[int]] = [[e.tree.n_leaves] for e in self.estimators]
+        self._last_adjacency = np.zeros((cfg.n_robots, cfg.n_robots), dtype=bool)
+        self._last_metrics = [(np.nan, np.nan)] * cfg.n_robots
+        self._step_stats = [IncorporateResult(0, 0.0, 0.0, 0.0, 0, 0)] * cfg.n_robots
+        self._failed = np.zeros(cfg.n_robots, dtype=bool)
+        self._update_metrics(force=True)
+        obs = {a: self._observe(i) for i, a in enumerate(self.agents)}
+        infos = {a: self._info(i) for i, a in enumerate(self.agents)}
+        return obs, infos
+
+    # ---- step -------------------------------------------------------------------------------------
+    def _actions_array(self, actions: dict) -> np.ndarray:
+        if self.world is None:
+            raise RuntimeError("step() called before reset()")
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended; call reset()")
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict agent -> action, got {type(actions)}")
+        a = np.zeros((self.config.n_robots, 2), dtype=np.float64)
+        for agent, act in actions.items():
+            i = self._check_agent(agent)
+            arr = np.asarray(act, dtype=np.float64).reshape(-1)
+            if arr.shape != (2,):
+                raise ValueError(f"action of {agent} must have shape (2,), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"action of {agent} must be finite, got {arr}")
+            a[i] = np.clip(arr, -1.0, 1.0)
+        return a
+
+    def step(self, actions: dict):
+        a = self._actions_array(actions)
+        cfg = self.config
+        world = self.world
+        n = cfg.n_robots
+        self.t += 1
+        t = self.t
+        world.move(a)
+        q = world.positions.copy()
+        # expected information gain under the pre-step beliefs (eq. 6, 15 for one robot)
+        mi = np.array([self.information_gain(i, q[i]) for i in range(n)]) \
+            if cfg.reward_mode == "mi" else np.zeros(n)
+        f, z = world.sense()
+        failed = f.astype(bool)
+        meas = [Measurement((i, int(world.incarnation[i]), t), (float(q[i, 0]), float(q[i, 1])),
+                            int(z[i]), int(f[i])) for i in range(n)]
+        stats = self._communicate_and_update(q, meas, failed)
+        # rewards
+        if cfg.reward_mode == "mi":
+            r = mi.copy()
+        else:
+            r = np.array([s.entropy_before - s.entropy_measured for s in stats])
+            r[failed] = 0.0
+        r -= cfg.failure_penalty * failed
+        if cfg.team_reward:
+            r[:] = r.mean()
+        # replacement at the base station
+        for i in np.flatnonzero(failed):
+            world.replace(int(i))
+            self.birth[i] = t
+            if not cfg.shared_belief:
+                self.estimators[i] = self.base_estimator.copy()
+        self._failed = failed
+        self._step_stats = stats
+        for i, e in enumerate(self.estimators):
+            self.entropy_history[i].append(e.entropy())
+            self.cells_history[i].append(e.tree.n_leaves)
+        truncated = t >= cfg.max_cycles
+        terminated = bool(cfg.terminate_on_confidence
+                          and all(e.entropy() < cfg.confidence_entropy for e in self.estimators))
+        self._update_metrics(force=truncated or terminated)
+        agents = list(self.agents)
+        obs = {a_: self._observe(i) for i, a_ in enumerate(agents)}
+        rewards = {a_: float(r[i]) for i, a_ in enumerate(agents)}
+        terms = {a_: terminated for a_ in agents}
+        truncs = {a_: truncated for a_ in agents}
+        infos = {a_: self._info(i) for i, a_ in enumerate(agents)}
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terms, truncs, infos
+
+    def _communicate_and_update(self, q, meas, failed) -> list[IncorporateResult]:
+        """Own readings, failure notices and the Alg. 1 exchange, then one batch per belief."""
+        cfg = self.config
+        n = cfg.n_robots
+        if cfg.shared_belief:
+            res = self.base_estimator.incorporate(meas)
+            self._last_adjacency = self._robot_adjacency(q)
+            return [res] * n
+        nodes = np.vstack([q, np.asarray(cfg.base_station)[None]])
+        dist = np.linalg.norm(nodes[:, None] - nodes[None], axis=-1)
+        batches: list[list[Measurement]] = [[] for _ in range(n + 1)]
+        for i in range(n):
+            if failed[i]:
+                # observed by the nodes within R_c of it and by the base (heartbeat)
+                for j in range(n + 1):
+                    if j != i and not (j < n and failed[j]) and (
+                            dist[i, j] <= cfg.comm_radius or j == n):
+                        batches[j].append(meas[i])
+                self.comms.forget(i)
+            else:
+                batches[i].append(meas[i])
+                self.comms.record(meas[i])
+        # failed robots cannot communicate: park them out of range
+        parked = nodes.copy()
+        parked[:n][failed] = np.inf
+        adj, inbox = self.comms.exchange(self.t, parked)
+        self._last_adjacency = adj[:n, :n]
+        stats = []
+        for i in range(n):
+            if failed[i]:
+                h = self.estimators[i].entropy()
+                stats.append(IncorporateResult(0, h, h, h, 0, 0))
+            else:
+                stats.append(self.estimators[i].incorporate(batches[i] + inbox[i]))
+        self.base_estimator.incorporate(batches[n] + inbox[n])
+        return stats
+
+    def _robot_adjacency(self, q: np.ndarray) -> np.ndarray:
+        d = np.linalg.norm(q[:, None] - q[None], axis=-1)
+        adj = d <= self.config.comm_radius
+        np.fill_diagonal(adj, False)
+        return adj
+
+    # ---- information ------------------------------------------------------------------------------
+    def information_gain(self, i: int, q=None) -> float:
+        """``I[X; z_i]`` at ``q`` (default: robot ``i``'s position) under robot ``i``'s belief."""
+        e = self.estimators[i]
+        q = self.world.positions[i] if q is None else np.asarray(q, dtype=np.float64)
+        q = q.reshape(1, 2)
+        return float(information.mutual_information(
+            e.targets.sets, e.targets.probs, e.hazards.sets, e.hazards.probs,
+            e.mu(q), e.alpha(q), p_fp=self.config.p_fp, p_f=self.config.p_f))
+
+    def known_robots(self, i: int) -> np.ndarray:
+        """Indices of the other robots robot ``i`` knows of now (within ``R_c``)."""
+        q = self.world.positions
+        d = np.linalg.norm(q - q[i], axis=1)
+        known = d <= self.config.comm_radius
+        known[i] = False
+        return np.flatnonzero(known)
+
+    # ---- observations, state, infos -------------------------------------------------------------
+    def _belief_maps(self, e: Estimator, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        tgt = spread_over_pixels(e.tree.bounds, e.targets.occupancy(), pixels)
+        haz = spread_over_pixels(e.hazard_grid.bounds, e.hazards.occupancy(), pixels)
+        return tgt, haz
+
+    def _observe(self, i: int) -> np.ndarray:
+        cfg = self.config
+        lay = self.observation_layout
+        q = self.world.positions[i]
+        e = self.estimators[i]
+        out = np.zeros(lay.size, dtype=np.float32)
+        pix = lay.ego_pixel_bounds(q)
+        tgt, haz = self._belief_maps(e, pix)
+        out[lay["ego_targets"].slice] = tgt
+        out[lay["ego_hazards"].slice] = haz
+        cx = 0.5 * (pix[:, 0] + pix[:, 2])
+        cy = 0.5 * (pix[:, 1] + pix[:, 3])
+        outside = (cx < 0) | (cx > cfg.width) | (cy < 0) | (cy > cfg.height)
+        out[lay["ego_outside"].slice] = outside
+        known = self.known_robots(i)
+        if known.size:
+            rel = (self.world.positions[known] - q + lay.ego_extent) / lay.resolution
+            ij = np.floor(rel).astype(np.int64)
+            ok = np.all((ij >= 0) & (ij < lay.ego_pixels), axis=1)
+            grid = np.zeros((lay.ego_pixels, lay.ego_pixels), dtype=np.float32)
+            np.add.at(grid, (ij[ok, 0], ij[ok, 1]), 1.0)
+            out[lay["ego_robots"].slice] = grid.ravel()
+        gt, gh = self._belief_maps(e, self._global_pixels)
+        out[lay["global_targets"].slice] = gt
+        out[lay["global_hazards"].slice] = gh
+        out[lay["state"].slice] = [q[0] / cfg.width, q[1] / cfg.height, self.t / cfg.max_cycles,
+                                   (self.t - self.birth[i]) / cfg.max_cycles]
+        return np.clip(out, self._observation_space.low, self._observation_space.high)
+
+    def state(self) -> np.ndarray:
+        """Global view for centralized critics (no ground truth): every robot's normalized
+        position and age, the time, and every robot's coarse target and hazard maps."""
+        cfg = self.config
+        q = self.world.positions
+        parts = [q[:, 0] / cfg.width, q[:, 1] / cfg.height,
+                 (self.t - self.birth) / cfg.max_cycles, [self.t / cfg.max_cycles]]
+        for e in self.estimators:
+            parts.extend(self._belief_maps(e, self._global_pixels))
+        s = np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
+        return np.clip(s.astype(np.float32), self.state_space.low, self.state_space.high)
+
+    def _update_metrics(self, force: bool = False) -> None:
+        if not (force or self.t % self.config.metrics_every == 0):
+            return
+        truth = self.world.targets
+        self._last_metrics = []
+        for e in self.estimators:
+            est = e.map_positions()
+            self._last_metrics.append((ospa(est, truth), gospa(est, truth)))
+
+    def _info(self, i: int) -> dict:
+        e = self.estimators[i]
+        s = self._step_stats[i]
+        o, g = self._last_metrics[i]
+        return {
+            "entropy": float(e.entropy()),
+            "expected_targets": e.expected_targets(),
+            "map_targets": e.map_positions(),
+            "ospa": float(o),
+            "gospa": float(g),
+            "n_true_targets": len(self.world.targets),
+            "failed": bool(self._failed[i]),
+            "failures": int(self.world.failures[i]),
+            "n_cells": int(e.tree.n_leaves),
+            "splits": s.splits,
+            "merges": s.merges,
+            "position": self.world.positions[i].copy(),
+            "comm_graph": self._last_adjacency.copy(),
+        }
+
+    # ---- rendering --------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self.world is None:
+            raise RuntimeError("render() called before reset()")
+        from .rendering import figure_to_rgb, render_frame
+
+        self._fig = render_frame(self.world, self.estimators[0], self.entropy_history[0],
+                                 self.cells_history[0], fig=self._fig, step=self.t)
+        frame = figure_to_rgb(self._fig)
+        if self.render_mode == "rgb_array":
+            return frame
+        return None
+
+    def close(self) -> None:
+        if self._fig is not None:
+            self._fig.clear()
+            self._fig = None
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        d["_fig"] = None
+        return d

@@ -1,0 +1,27 @@
+"""Versioned module of the hazard-search environment (PettingZoo convention).
+
+``parallel_env(**kwargs)`` builds the :class:`~hazard_search_env.env.HazardSearchParallelEnv`
+(``raw_env`` is that class); ``env(**kwargs)`` is its AEC version via ``parallel_to_aec`` (which
+adds PettingZoo's order-enforcing wrapper).  Keyword arguments are config fields or ``config``
+and ``render_mode``.
+"""
+
+from __future__ import annotations
+
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from .env import HazardSearchParallelEnv
+
+__all__ = ["env", "parallel_env", "raw_env"]
+
+raw_env = HazardSearchParallelEnv
+
+
+def parallel_env(**kwargs) -> HazardSearchParallelEnv:
+    """The Parallel API environment."""
+    return HazardSearchParallelEnv(**kwargs)
+
+
+def env(**kwargs):
+    """The AEC API environment (``parallel_to_aec`` with order enforcement)."""
+    return parallel_to_aec(HazardSearchParallelEnv(**kwargs))

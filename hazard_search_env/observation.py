@@ -1,0 +1,116 @@
+"""The observation layout: named channels at fixed offsets, and the belief rasters behind them.
+
+A pixel of a belief raster holds the expected number of targets (hazards) in it: each leaf's
+occupancy ``phi(j in X)`` (``psi(k in H)``) is spread uniformly over the leaf's area, so a pixel
+gets ``sum_j phi(j in X) |leaf_j ∩ pixel| / |leaf_j|``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import HazardSearchConfig
+
+__all__ = ["Channel", "ObservationLayout", "spread_over_pixels", "pixel_bounds"]
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One named block of the flat observation: ``obs[offset:offset + size].reshape(shape)``."""
+
+    name: str
+    offset: int
+    shape: tuple[int, ...]
+    description: str
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.offset, self.offset + self.size)
+
+
+class ObservationLayout:
+    """The documented layout of every agent's flat float32 observation.
+
+    Channels, in order (``P = ceil(2 R / 1 m)`` egocentric pixels per side over ``+-R``, ``R`` the
+    sensor radius; ``G`` = ``hazard_cells`` coarse global pixels):
+
+    ========================  ============  ====================================================
+    name                      shape         content
+    ========================  ============  ====================================================
+    ``ego_targets``           (P, P)        expected number of targets per 1 m pixel, own belief
+    ``ego_hazards``           (P, P)        expected number of hazards per pixel, own belief
+    ``ego_outside``           (P, P)        1 where the pixel centre is outside the world
+    ``ego_robots``            (P, P)        number of other robots known (within ``R_c``) there
+    ``global_targets``        (Gx, Gy)      expected targets per coarse cell over the world
+    ``global_hazards``        (Gx, Gy)      expected hazards per coarse cell over the world
+    ``state``                 (4,)          ``x / W``, ``y / H``, ``t / max_cycles``,
+                                            ``steps since replaced / max_cycles``
+    ========================  ============  ====================================================
+
+    Raster axes are ``[ix, iy]`` (x first), pixel ``[0, 0]`` at the lower-left.
+    """
+
+    def __init__(self, config: HazardSearchConfig, resolution: float = 1.0) -> None:
+        self.resolution = float(resolution)
+        self.ego_pixels = int(np.ceil(2 * config.sensor_radius / self.resolution - 1e-9))
+        self.ego_extent = self.ego_pixels * self.resolution / 2.0
+        self.global_shape = tuple(config.hazard_cells)
+        p = (self.ego_pixels, self.ego_pixels)
+        specs = [
+            ("ego_targets", p, "expected targets per pixel (own belief)"),
+            ("ego_hazards", p, "expected hazards per pixel (own belief)"),
+            ("ego_outside", p, "1 outside the world"),
+            ("ego_robots", p, "other robots known within R_c"),
+            ("global_targets", self.global_shape, "expected targets per coarse cell"),
+            ("global_hazards", self.global_shape, "expected hazards per coarse cell"),
+            ("state", (4,), "x/W, y/H, t/max_cycles, age/max_cycles"),
+        ]
+        self.channels: dict[str, Channel] = {}
+        off = 0
+        for name, shape, desc in specs:
+            ch = Channel(name, off, tuple(shape), desc)
+            self.channels[name] = ch
+            off += ch.size
+        self.size = off
+
+    def __getitem__(self, name: str) -> Channel:
+        return self.channels[name]
+
+    def unpack(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """Split a flat observation (or a batch ``(..., size)``) into named arrays."""
+        obs = np.asarray(obs)
+        lead = obs.shape[:-1]
+        return {n: obs[..., c.slice].reshape(lead + c.shape) for n, c in self.channels.items()}
+
+    def ego_pixel_bounds(self, q: np.ndarray) -> np.ndarray:
+        """``(P * P, 4)`` bounds of the egocentric pixels around ``q``, ``[ix, iy]`` order."""
+        lo = np.asarray(q, dtype=np.float64) - self.ego_extent
+        return pixel_bounds(lo, self.resolution, (self.ego_pixels, self.ego_pixels))
+
+
+def pixel_bounds(origin: np.ndarray, size, shape: tuple[int, int]) -> np.ndarray:
+    """Bounds ``(nx * ny, 4)`` of a pixel grid from ``origin`` with pixel ``size`` (scalar or
+    pair), flattened in ``[ix, iy]`` (C) order."""
+    sx, sy = (size, size) if np.isscalar(size) else size
+    ix, iy = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")
+    x0 = origin[0] + ix.ravel() * sx
+    y0 = origin[1] + iy.ravel() * sy
+    return np.column_stack([x0, y0, x0 + sx, y0 + sy])
+
+
+def spread_over_pixels(leaf_bounds: np.ndarray, occupancy: np.ndarray,
+                       pixels: np.ndarray) -> np.ndarray:
+    """Expected count per pixel: ``sum_j occ_j |leaf_j ∩ pixel| / |leaf_j|``, ``(n_pixels,)``."""
+    lb = leaf_bounds
+    ox = np.clip(np.minimum(pixels[:, None, 2], lb[None, :, 2])
+                 - np.maximum(pixels[:, None, 0], lb[None, :, 0]), 0.0, None)
+    oy = np.clip(np.minimum(pixels[:, None, 3], lb[None, :, 3])
+                 - np.maximum(pixels[:, None, 1], lb[None, :, 1]), 0.0, None)
+    area = (lb[:, 2] - lb[:, 0]) * (lb[:, 3] - lb[:, 1])
+    return (ox * oy) @ (np.asarray(occupancy) / area)
