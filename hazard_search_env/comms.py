@@ -59,13 +59,18 @@ class Communication:
         self.last_contact[robot, :] = -1
         self.last_contact[:, robot] = -1
 
-    def exchange(self, t: int, node_positions: np.ndarray) -> tuple[np.ndarray, list[list]]:
+    def exchange(self, t: int, node_positions: np.ndarray, active=None
+                 ) -> tuple[np.ndarray, list[list]]:
         """Run Alg. 1 at step ``t`` for nodes at ``node_positions (n + 1, 2)``.
 
+        ``active (n + 1,)`` marks the nodes that can communicate (failed robots cannot).
         Returns the adjacency used and, for every node, the list of measurements it receives
         (other robots' own measurements taken after their last contact with it).
         """
         adj = disk_adjacency(node_positions, self.radius)
+        if active is not None:
+            act = np.asarray(active, dtype=bool)
+            adj &= act[:, None] & act[None, :]
         inbox: list[list[Measurement]] = [[] for _ in range(self.n_robots + 1)]
         for i, j in zip(*np.nonzero(np.triu(adj))):
             tau = self.last_contact[i, j]

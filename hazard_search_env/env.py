@@ -272,10 +272,8 @@ class HazardSearchParallelEnv(ParallelEnv):
             else:
                 batches[i].append(meas[i])
                 self.comms.record(meas[i])
-        # failed robots cannot communicate: park them out of range
-        parked = nodes.copy()
-        parked[:n][failed] = np.inf
-        adj, inbox = self.comms.exchange(self.t, parked)
+        # failed robots cannot communicate
+        adj, inbox = self.comms.exchange(self.t, nodes, active=np.append(~failed, True))
         self._last_adjacency = adj[:n, :n]
         stats = []
         for i in range(n):
