@@ -1,0 +1,115 @@
+"""Shared pieces of the scripts: policy specs, ``--config key=value`` parsing, one episode."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.heuristics import LawnmowerPolicy, RandomPolicy
+from agents.mi_gradient import MIGradientPolicy
+from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.env import HazardSearchParallelEnv
+
+__all__ = ["make_policy", "parse_overrides", "EpisodeResult", "run_episode"]
+
+
+def make_policy(spec: str):
+    """Build a policy from ``name[:param]``: ``mi_gradient[:ff|full|sn|pw|fi]``, ``random``,
+    ``lawnmower``, ``ppo:DIR`` (a model saved by ``baselines.train_ppo``)."""
+    name, _, param = spec.partition(":")
+    if name == "mi_gradient":
+        return MIGradientPolicy(param or "ff")
+    if name == "random":
+        return RandomPolicy()
+    if name == "lawnmower":
+        return LawnmowerPolicy(float(param) if param else None)
+    if name == "ppo":
+        from agents.ppo import PPOPolicy
+
+        if not param:
+            raise ValueError("ppo needs a model directory: ppo:DIR")
+        return PPOPolicy.load(param)
+    raise ValueError(f"unknown policy {spec!r}; known: mi_gradient[:method], random, lawnmower, "
+                     "ppo:DIR")
+
+
+def parse_overrides(items: list[str] | None) -> dict:
+    """``["key=value", ...]`` to a dict; values are parsed as JSON when possible (numbers,
+    booleans, lists), ``a,b`` as a pair, else kept as strings.  Keys are checked by the config."""
+    out: dict = {}
+    for item in items or []:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ValueError(f"--config expects key=value, got {item!r}")
+        try:
+            val = json.loads(raw)
+        except json.JSONDecodeError:
+            if "," in raw:
+                val = [json.loads(x) for x in raw.split(",")]
+            else:
+                val = raw
+        if isinstance(val, list):
+            val = tuple(val)
+        out[key.strip()] = val
+    HazardSearchConfig().replace(**out)  # validate now, with the field's name in the error
+    return out
+
+
+@dataclass
+class EpisodeResult:
+    """Per-step metrics of one episode; ``(T + 1, n)`` arrays include the reset."""
+
+    policy: str
+    seed: int
+    ospa: np.ndarray
+    entropy: np.ndarray
+    expected_targets: np.ndarray
+    n_true_targets: int
+    failures: int
+    steps: int
+    wall_time: float
+    extra: dict = field(default_factory=dict)
+
+    def time_to_ospa(self, threshold: float = 1.0) -> int | None:
+        """First step where the robots' mean OSPA is below ``threshold``, or ``None``."""
+        mean = self.ospa.mean(axis=1)
+        hit = np.flatnonzero(mean < threshold)
+        return int(hit[0]) if hit.size else None
+
+
+def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None = None,
+                on_step: Callable | None = None, render_mode: str | None = None,
+                options: dict | None = None) -> tuple[EpisodeResult, HazardSearchParallelEnv]:
+    """Run ``policy`` for ``steps`` (default ``max_cycles``) from ``reset(seed=seed)``."""
+    if steps is not None:
+        config = config.replace(max_cycles=int(steps))
+    env = HazardSearchParallelEnv(config, render_mode=render_mode)
+    t0 = time.perf_counter()
+    obs, infos = env.reset(seed=seed, options=options)
+    policy.reset(seed)
+    agents = env.possible_agents
+    rows = [[(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"]) for a in agents]]
+    t = 0
+    while env.agents:
+        actions = policy.act(env, obs)
+        obs, rew, term, trunc, infos = env.step(actions)
+        t += 1
+        rows.append([(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"])
+                     for a in agents])
+        if on_step is not None:
+            on_step(env, t, infos)
+    arr = np.array(rows, dtype=np.float64)
+    res = EpisodeResult(
+        policy=getattr(policy, "name", type(policy).__name__), seed=int(seed),
+        ospa=arr[..., 0], entropy=arr[..., 1], expected_targets=arr[..., 2],
+        n_true_targets=len(env.world.targets), failures=int(env.world.failures.sum()), steps=t,
+        wall_time=time.perf_counter() - t0,
+    )
+    if hasattr(policy, "clique_cut") and policy.clique_cut:
+        res.extra["ff_cut_share"] = float(np.mean(policy.clique_cut))
+        res.extra["ff_mean_clique"] = float(np.mean(policy.clique_sizes))
+    return res, env

@@ -1,0 +1,110 @@
+"""The paper's trial: the MI-gradient reference policy on the default scenario (Sec. VI, Fig. 6).
+
+Runs one seeded episode (4 robots, up to 4 targets and 2 hazards, base station at (1, 1), failed
+robots replaced from it) and writes into ``--out`` (default ``out/``):
+
+- ``fig6.png``: the paper's Fig. 6 as one picture (paths with the true targets and hazards;
+  target occupancy on the adaptive grid; entropy and number of cells over time; hazard occupancy),
+  drawn from robot 0's belief;
+- ``run.gif``: an animation of the run (every ``--gif-every`` steps; ``--no-gif`` skips it);
+- ``summary.json``: final OSPA, expected and true target count, failures, steps, wall time;
+
+and prints the summary.  ``python -m baselines.run_gradient_policy --help`` lists the options.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from agents.mi_gradient import MIGradientPolicy
+from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.rendering import figure_to_rgb, fig6, render_frame
+
+from .common import parse_overrides, run_episode
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seed", type=int, default=0, help="scenario and env seed (default 0)")
+    p.add_argument("--steps", type=int, default=None, help="episode length (default max_cycles)")
+    p.add_argument("--method", default="ff", help="MI approximation: ff, full, sn, pw, fi")
+    p.add_argument("--out", default="out", help="output directory (default out/)")
+    p.add_argument("--gif-every", type=int, default=2, help="GIF frame every N steps")
+    p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
+    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="config overrides, e.g. n_robots=6 refine_rule=conserving")
+    return p
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = build_parser().parse_args(argv)
+    console = Console()
+    config = HazardSearchConfig().replace(**parse_overrides(args.config))
+    steps = args.steps or config.max_cycles
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    policy = MIGradientPolicy(args.method)
+    frames: list[np.ndarray] = []
+    fig_holder: dict = {}
+
+    with Progress(TextColumn("[bold]MI-gradient trial"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total} steps"), TextColumn("{task.fields[s]}"),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=console) as prog:
+        task = prog.add_task("run", total=steps, s="")
+
+        def on_step(env, t, infos):
+            i0 = infos["robot_0"]
+            prog.update(task, advance=1,
+                        s=f"OSPA {i0['ospa']:.2f} m  H {i0['entropy']:.2f}  cells {i0['n_cells']}")
+            if not args.no_gif and (t % args.gif_every == 0 or not env.agents):
+                fig_holder["fig"] = render_frame(env.world, env.estimators[0],
+                                                 env.entropy_history[0], env.cells_history[0],
+                                                 fig=fig_holder.get("fig"), step=t)
+                frames.append(figure_to_rgb(fig_holder["fig"]))
+
+        t0 = time.perf_counter()
+        res, env = run_episode(config, policy, args.seed, steps=steps, on_step=on_step)
+        wall = time.perf_counter() - t0
+
+    e = env.estimators[0]
+    fig6(env.world, e, env.entropy_history[0], env.cells_history[0], path=out / "fig6.png")
+    if frames:
+        import imageio.v2 as imageio
+
+        imageio.mimsave(out / "run.gif", frames, duration=0.1, loop=0)
+    summary = {
+        "seed": args.seed,
+        "method": args.method,
+        "steps": res.steps,
+        "final_ospa_mean": float(res.ospa[-1].mean()),
+        "final_ospa_robot0": float(res.ospa[-1, 0]),
+        "expected_targets_robot0": float(res.expected_targets[-1, 0]),
+        "true_targets": res.n_true_targets,
+        "true_hazards": len(env.world.hazards),
+        "failures": res.failures,
+        "final_entropy_mean": float(res.entropy[-1].mean()),
+        "steps_to_ospa_below_1m": res.time_to_ospa(1.0),
+        "wall_time_s": round(wall, 2),
+        "ff_clique_cut_share": res.extra.get("ff_cut_share"),
+        "outputs": [str(out / "fig6.png")] + ([str(out / "run.gif")] if frames else []),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    table = Table(title=f"MI-gradient ({args.method}) trial, seed {args.seed}")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    for k, v in summary.items():
+        table.add_row(k, ", ".join(v) if isinstance(v, list) else str(v))
+    console.print(table)
+    return summary
+
+
+if __name__ == "__main__":
+    main()
