@@ -11,15 +11,34 @@ model: a failed sensor gives no information, so the gradient points away from li
 Critical points.  The paper is silent on what a robot does where the gradient vanishes (at the
 start far from any unresolved region, or once its local region is resolved).  Here, when
 ``|g| < grad_tol`` or the information available at the robot's position ``I[X; z_i]`` is below
-``mi_tol``, the robot heads for the most uncertain place it knows of: the target leaf maximizing
-``h(phi_j) - distance_weight * |c_j - q_i|`` (``h`` the binary entropy of the leaf's occupancy,
-``c_j`` its centre) among the leaves whose hazard-cell occupancy at the centre is below
-``hazard_tol``; the gradient takes over again as soon as it is informative.
+``mi_tol`` (a local maximum not worth staying at), the robot heads for the most uncertain place it knows of along the safest path its
+own belief allows:
+
+1. a risk map on a lattice of ``planner_spacing`` (1 m): the probability of surviving one step at
+   ``x``, ``s(x) = (1 - p_f) prod_k (1 - psi(k in H) alpha(x, k))`` (the mean-field value of
+   eq. 2 under the hazard belief, exact for at most one hazard);
+2. shortest paths (Dijkstra, 8-connected) from the robot with edge cost
+   ``length * (1 + risk_weight * (-log s) / k)``: metres plus ``risk_weight`` metres per nat of
+   expected log-survival along the edge (``k`` the step size: ``length / k`` steps);
+3. the goal is the target leaf maximizing ``h(phi_j) - distance_weight * cost_j`` (``h`` the
+   binary entropy of the leaf's occupancy, ``cost_j`` the path cost to its centre); if no leaf
+   is uncertain (``max h < resolved_entropy``: the belief considers the world resolved, which a
+   model mismatch such as a target in the corner of a coarse cell can cause), the goal is the
+   lattice node least exposed to the sensor so far, ``sum_t g_s(q_t, x)`` over the measurement
+   positions in the robot's log, discounted by ``distance_weight * cost`` (coverage);
+4. the robot moves towards the first lattice node of that path at least 1 m away.
+
+The gradient takes over again once ``I[X; z_i] >= resume_factor * mi_tol`` (hysteresis: without it
+a robot leaving a resolved region is pulled back by the weak gradient of its local maximum).  Hazard avoidance in both modes comes
+from the model (the failure likelihood of eq. 2 under the hazard belief), not from a hand-made
+repulsion.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from hazard_search_env import information
 from hazard_search_env.comms import disk_adjacency
@@ -45,22 +64,34 @@ class MIGradientPolicy:
         Gradient norm (nats / m) below which the robot is at a critical point.
     mi_tol : float
         Information at the robot's position (nats) below which its neighbourhood is resolved.
+    resume_factor : float
+        An exploring robot returns to the gradient once ``I[X; z_i] >= resume_factor * mi_tol``.
     distance_weight : float
         Nats per metre traded against distance when choosing where to go from a critical point.
-    hazard_tol : float
-        Leaves whose centre lies in a hazard cell with occupancy above this are not chosen.
+    risk_weight : float
+        Metres of detour accepted per nat of expected log-survival on the way (planner).
+    resolved_entropy : float
+        Below this largest leaf entropy (nats) the planner switches to coverage.
+    planner_spacing : float
+        Lattice spacing of the critical-point planner in metres.
     """
 
-    def __init__(self, method: str = "ff", grad_tol: float = 1e-4, mi_tol: float = 1e-3,
-                 distance_weight: float = 0.02, hazard_tol: float = 0.2) -> None:
+    def __init__(self, method: str = "ff", grad_tol: float = 1e-4, mi_tol: float = 0.01,
+                 resume_factor: float = 2.0, distance_weight: float = 0.02,
+                 risk_weight: float = 20.0, resolved_entropy: float = 0.05,
+                 planner_spacing: float = 1.0) -> None:
         if method not in information.METHODS:
             raise ValueError(f"method must be one of {information.METHODS}, got {method!r}")
         self.method = method
         self.name = f"mi_gradient:{method}"
         self.grad_tol = float(grad_tol)
         self.mi_tol = float(mi_tol)
+        self.resume_factor = float(resume_factor)
         self.distance_weight = float(distance_weight)
-        self.hazard_tol = float(hazard_tol)
+        self.risk_weight = float(risk_weight)
+        self.resolved_entropy = float(resolved_entropy)
+        self.planner_spacing = float(planner_spacing)
+        self._lattice: tuple | None = None
         self.last_mode: dict[str, str] = {}
         self.clique_sizes: list[int] = []
         self.clique_cut: list[bool] = []
@@ -94,19 +125,60 @@ class MIGradientPolicy:
             self.clique_cut.append(len(uncut) > len(clique))
         return g, mi_here
 
+    def _lattice_for(self, cfg):
+        key = (cfg.width, cfg.height, self.planner_spacing)
+        if self._lattice is None or self._lattice[0] != key:
+            nx = max(2, int(round(cfg.width / self.planner_spacing)))
+            ny = max(2, int(round(cfg.height / self.planner_spacing)))
+            xs = (np.arange(nx) + 0.5) * cfg.width / nx
+            ys = (np.arange(ny) + 0.5) * cfg.height / ny
+            gx, gy = np.meshgrid(xs, ys, indexing="ij")
+            nodes = np.column_stack([gx.ravel(), gy.ravel()])
+            idx = np.arange(nx * ny).reshape(nx, ny)
+            src, dst = [], []
+            for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+                a = idx[max(0, -dx):nx - max(0, dx), max(0, -dy):ny - max(0, dy)]
+                b = idx[max(0, dx):nx - max(0, -dx) or None, max(0, dy):ny - max(0, -dy) or None]
+                src.append(a.ravel())
+                dst.append(b.ravel())
+            src, dst = np.concatenate(src), np.concatenate(dst)
+            length = np.linalg.norm(nodes[src] - nodes[dst], axis=1)
+            self._lattice = (key, nodes, src, dst, length, (nx, ny))
+        return self._lattice
+
     def _fallback(self, env, i: int) -> np.ndarray:
+        cfg = env.config
         e = env.estimators[i]
         q = env.world.positions[i]
+        _, nodes, src, dst, length, (nx, ny) = self._lattice_for(cfg)
+        alpha = e.alpha(nodes)  # (N, m_H)
+        log_s = np.log1p(-cfg.p_f) + np.log1p(-alpha * e.hazards.occupancy()).sum(axis=1)
+        risk = -0.5 * (log_s[src] + log_s[dst])  # nats of log-survival per step, edge average
+        w = length * (1.0 + self.risk_weight * risk / cfg.step_size)
+        n = len(nodes)
+        graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([src, dst]),
+                            np.concatenate([dst, src]))), shape=(n, n)).tocsr()
+        start = int(np.argmin(np.linalg.norm(nodes - q, axis=1)))
+        cost, pred = dijkstra(graph, indices=start, return_predecessors=True)
         centers = e.tree.centers
-        score = _binary_entropy(e.targets.occupancy())
-        hz = e.hazards.occupancy()[e.hazard_grid.locate(centers)]
-        dist = np.linalg.norm(centers - q, axis=1)
-        score = score - self.distance_weight * dist
-        score[hz > self.hazard_tol] = -np.inf
-        j = int(np.argmax(score))
-        d = centers[j] - q
-        n = np.linalg.norm(d)
-        return d / n if n > 1e-9 else np.zeros(2)
+        h = _binary_entropy(e.targets.occupancy())
+        if h.max() >= self.resolved_entropy:
+            goal_nodes = np.argmin(np.linalg.norm(centers[:, None] - nodes[None], axis=-1), axis=1)
+            best = int(np.argmax(h - self.distance_weight * cost[goal_nodes]))
+            node, target = int(goal_nodes[best]), centers[best]
+        else:  # coverage: the least observed place, not too far
+            seen = np.array([m_.position for m_ in e.log], dtype=np.float64).reshape(-1, 2)
+            exposure = e._sensor(nodes, seen).sum(axis=1) if len(seen) else np.zeros(n)
+            node = int(np.argmin(exposure + self.distance_weight * cost))
+            target = nodes[node]
+        path = [node]
+        while path[-1] != start and pred[path[-1]] >= 0:
+            path.append(int(pred[path[-1]]))
+        path.reverse()  # start ... goal
+        way = next((nodes[p] for p in path[1:] if np.linalg.norm(nodes[p] - q) >= 1.0), target)
+        d = way - q
+        norm = np.linalg.norm(d)
+        return d / norm if norm > 1e-9 else np.zeros(2)
 
     def act(self, env, observations) -> dict[str, np.ndarray]:
         env = unwrap(env)
@@ -116,7 +188,9 @@ class MIGradientPolicy:
             i = env.agent_name_mapping[agent]
             g, mi_here = self.gradient(env, i)
             norm = float(np.linalg.norm(g))
-            if norm < self.grad_tol or mi_here < self.mi_tol:
+            exploring = self.last_mode.get(agent) == "explore"
+            tol = self.mi_tol * (self.resume_factor if exploring else 1.0)
+            if norm < self.grad_tol or mi_here < tol:
                 a = self._fallback(env, i)
                 self.last_mode[agent] = "explore"
             else:

@@ -1,0 +1,45 @@
+"""The scripts run end to end in their quick modes and write what they promise."""
+
+import csv
+import json
+
+from baselines import evaluate, run_gradient_policy
+
+SMALL = ["n_robots=2", "width=10", "height=10", "root_cells=2,2", "max_leaves=16",
+         "max_targets=2", "max_hazards=1", "hazard_cells=4,4", "hazard_base_clearance=2"]
+
+
+def test_evaluate_quick_writes_csv_table_and_plots(tmp_path):
+    rows = evaluate.main(["--quick", "--policies", "mi_gradient:sn,random,lawnmower",
+                          "--out", str(tmp_path), "--workers", "1"])
+    assert len(rows) == 6
+    with open(tmp_path / "results.csv") as fh:
+        data = list(csv.DictReader(fh))
+    assert {"policy", "seed", "final_ospa", "failures", "final_entropy"} <= set(data[0])
+    assert {r["policy"] for r in data} == {"mi_gradient:sn", "random", "lawnmower"}
+    for r in data:
+        assert 0.0 <= float(r["final_ospa"]) <= 10.0
+        assert r["steps_to_ospa_1m"] == "" or int(r["steps_to_ospa_1m"]) >= 0
+    for name in ("results.md", "ospa.png", "final_ospa.png", "curves.npz"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_evaluate_rejects_bad_config_and_policy(tmp_path):
+    import pytest
+
+    with pytest.raises(ValueError, match="tau_o"):
+        evaluate.main(["--quick", "--out", str(tmp_path), "--config", "tau_o=3"])
+    with pytest.raises(ValueError, match="unknown policy"):
+        evaluate.main(["--quick", "--out", str(tmp_path), "--policies", "teleport"])
+
+
+def test_run_gradient_policy_writes_figure_gif_and_summary(tmp_path):
+    summary = run_gradient_policy.main(["--steps", "6", "--out", str(tmp_path), "--gif-every",
+                                        "3", "--config", *SMALL])
+    assert (tmp_path / "fig6.png").stat().st_size > 0
+    assert (tmp_path / "run.gif").stat().st_size > 0
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["steps"] == 6 == summary["steps"]
+    for key in ("final_ospa_mean", "expected_targets_robot0", "true_targets", "failures",
+                "wall_time_s"):
+        assert key in saved
