@@ -1,0 +1,887 @@
+"""Mutual information of a clique's measurements and the targets, its analytic gradient (Sec. IV).
+
+Model (eqs. 2, 3, 6).  For robots ``i = 1..n`` of a clique, a target set ``V`` and a hazard set
+``W`` (both already projected onto the clique's footprint),
+
+.. math::
+
+    a_i(V) = \\prod_{j \\in V} (1 - \\mu_{ij}), \\qquad
+    b_i(W) = \\prod_{k \\in W} (1 - \\alpha_{ik}),
+
+    P(z_i = 0 \\mid f_i = 0, V) = (1 - p_{fp})\\, a_i(V), \\qquad
+    P(f_i = 0 \\mid W) = (1 - p_f)\\, b_i(W),
+
+and a failed robot reads ``z_i = 0`` (``P(z_i = 1 | f_i = 1) = 0``).  Eq. (6) then factorizes over
+robots, and the hazards enter only through the probabilities of the ``2^n`` failure patterns
+``F``:
+
+.. math::
+
+    P(Z, V) = \\varphi(V) \\sum_F P(F) \\prod_i P(z_i \\mid f_i, V), \\qquad
+    P(F) = \\sum_W \\psi(W) \\prod_i P(f_i \\mid W).
+
+So ``W`` never enters the big ``2^n x |V|`` tensor.  ``P(Z | V)`` is built by ``n`` sweeps that
+each turn one robot's failure axis ``f_i`` into its measurement axis ``z_i``; the mutual
+information (eq. 15, with ``X`` replaced by ``V`` as eq. 18 allows)
+
+.. math::
+
+    I[\\mathcal V, \\mathcal Z] = \\sum_{Z, V} P(Z, V) \\log \\frac{P(Z \\mid V)}{P(Z)}
+
+is one contraction of that tensor, and its gradient (eqs. 16, 21) is one backward sweep over the
+same intermediates (reverse-mode chain rule through ``a_i(V)``, ``P(F)`` and ``b_i(W)``), then
+the product rule through ``a_i`` and ``b_i`` (leave-one-out products, no division by
+``1 - mu``).  Eq. (16) drops the term ``sum_{Z,X} P(X, Z) d/dq log(P(X, Z) / (P(X) P(Z)))``,
+which is ``sum dP(X, Z) - sum dP(Z) = 0`` because both distributions sum to one for every ``q``.
+
+Eq. (22) read correctly: the per-robot derivative is
+
+.. math::
+
+    \\frac{\\partial P(z_i = 0 \\mid V, W)}{\\partial q_i}
+      = -P(f_i = 0 \\mid W) P(z_i = 0 \\mid f_i = 0, V) \\sum_{j \\in V}
+            \\frac{\\partial_{q_i} \\mu_{ij}}{1 - \\mu_{ij}}
+        + P(f_i = 0 \\mid W) P(z_i = 1 \\mid f_i = 0, V) \\sum_{k \\in W}
+            \\frac{\\partial_{q_i} \\alpha_{ik}}{1 - \\alpha_{ik}},
+
+with the *working-sensor* likelihoods of eq. (3) on the right, not the eq. (6) marginals.  The
+code never forms it: the same quantity comes out of the backward sweep in product-rule form.
+
+All functions take plain arrays: sets are ``(S, k)`` integer arrays of cell labels padded with
+``-1``, probabilities ``(S,)``; ``mu (n, m_T)``, ``alpha (n, m_H)`` and their gradients with
+respect to each robot's own position, ``dmu (n, m_T, 2)`` and ``dalpha (n, m_H, 2)``.  The
+distributions may be whole-world ones: every function projects them onto the labels where some
+robot's ``mu`` (resp. ``alpha``) is nonzero (Theorem 1, eq. 13) before doing any work.
+
+References
+----------
+P. Dames, M. Schwager, V. Kumar, D. Rus, "A Decentralized Control Policy for Adaptive Information
+Gathering in Hazardous Environments", IEEE CDC 2012, eqs. (2)-(6), (15)-(23), Alg. 2, Sec. VI.
+G. M. Hoffmann and C. J. Tomlin, "Mobile sensor network control using mutual information methods
+and particle filters", IEEE Trans. Automatic Control 55(1), 2010 (the SN and PW approximations).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from math import comb
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ._validation import as_float_array, check_probability_array, check_scalar
+
+__all__ = [
+    "METHODS",
+    "mutual_information",
+    "mutual_information_gradient",
+    "mutual_information_and_gradient",
+    "measurement_information",
+    "measurement_information_and_gradient",
+    "overlap_graph",
+    "cliques",
+    "clique_of",
+    "method_robots",
+    "approximate_gradient",
+    "control_step",
+]
+
+METHODS = ("full", "sn", "pw", "fi", "ff")
+"""Names accepted by :func:`approximate_gradient` (Sec. VI)."""
+
+_MAX_ROBOTS = 20  # 2^n joint measurements are enumerated exactly
+_CHUNK_ELEMENTS = 1 << 22  # elements per working tensor before V is processed in chunks
+_PROB_TOL = 1e-6
+
+
+# ----------------------------------------------------------------------------------------------
+# validation and projection
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Projected:
+    """A distribution projected onto a label subset (eq. 13).
+
+    ``labels`` are the kept global labels ``(L,)``; ``sets`` are ``(G, k')`` *local* indices into
+    ``labels`` padded with ``-1``, one row per distinct projected set with positive probability;
+    ``probs`` are their aggregated probabilities ``(G,)``.
+    """
+
+    labels: np.ndarray
+    sets: np.ndarray
+    probs: np.ndarray
+
+
+def _check_sets(name: str, sets, n_labels: int) -> np.ndarray:
+    arr = np.asarray(sets)
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D (S, k) label array, got shape {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        if arr.dtype.kind == "b" or arr.dtype.kind not in "f" and arr.size:
+            raise ValueError(f"{name} must hold integer labels, got dtype {arr.dtype}")
+        if arr.size and (not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr))):
+            raise ValueError(f"{name} must hold integer labels (finite, integral values)")
+    arr = arr.astype(np.intp, copy=False)
+    if arr.size and (arr.min() < -1 or arr.max() >= n_labels):
+        raise ValueError(
+            f"{name} labels must lie in [-1, {n_labels - 1}] (-1 pads), "
+            f"got values in [{arr.min()}, {arr.max()}]"
+        )
+    return arr
+
+
+def _check_probs(name: str, probs, n_sets: int) -> np.ndarray:
+    p = as_float_array(name, probs, ndim=1)
+    if p.shape[0] != n_sets:
+        raise ValueError(f"{name} must have one entry per set ({n_sets}), got {p.shape[0]}")
+    if np.any(p < 0.0):
+        raise ValueError(f"{name} must be nonnegative")
+    total = p.sum()
+    if abs(total - 1.0) > _PROB_TOL:
+        raise ValueError(f"{name} must sum to 1 (within {_PROB_TOL}), got {total!r}")
+    return p / total
+
+
+def _project(name: str, sets: np.ndarray, probs: np.ndarray, active: np.ndarray) -> _Projected:
+    """Project ``(S, k)`` sets onto the labels where ``active`` is True, aggregating ``probs``.
+
+    Eq. (13): ``phi(V) = sum_{X : X cap F = V} phi(X)``.  A projected set ``c_0 < ... < c_{r-1}``
+    of local labels is ranked by the combinatorial number system,
+    ``offset(r) + sum_t C(c_t, t + 1)``, a dense index over all sets of at most ``r_max`` of the
+    ``L`` kept labels, so aggregation is one ``bincount`` (no sort).  Rows whose kept labels are
+    not ascending are sorted first; a repeated kept label raises.  Projected sets with zero
+    probability are dropped: they contribute nothing.
+    """
+    labels = np.flatnonzero(active)
+    n_kept = labels.size
+    k = sets.shape[1]
+    if n_kept == 0 or k == 0:  # everything projects onto the empty set
+        return _Projected(labels, np.zeros((1, 0), dtype=np.intp), np.ones(1))
+    loc = np.full(active.shape[0] + 1, -1, dtype=np.intp)  # loc[-1] == -1 keeps the padding
+    loc[labels] = np.arange(n_kept)
+    ncol = k + 1
+    table = _rank_table(n_kept, k)  # table[(c + 1) * ncol + p] = C(c, p), row c = -1 all zero
+    n_sets = sets.shape[0]
+    # column loops over the (few) slots of contiguous (k, S) arrays, in place where possible
+    local = loc[sets.T]
+    count = np.zeros(n_sets, dtype=np.intp)
+    rank = np.zeros(n_sets, dtype=np.int64)
+    last = np.full(n_sets, -1, dtype=np.intp)
+    idx = np.empty(n_sets, dtype=np.intp)
+    valid = np.empty(n_sets, dtype=bool)
+    bad = np.empty(n_sets, dtype=bool)
+    unsorted = False
+    for t in range(k):
+        col = local[t]
+        np.greater_equal(col, 0, out=valid)
+        if t:
+            np.less_equal(col, last, out=bad)
+            bad &= valid
+            if bad.any():
+                unsorted = True
+                break
+        np.add(col, 1, out=idx)
+        idx *= ncol
+        idx += count
+        idx += 1
+        rank += table[idx]
+        count += valid
+        if t + 1 < k:
+            np.copyto(last, col, where=valid)
+    if unsorted:
+        return _project(name, _sorted_rows(name, sets), probs, active)
+    width = int(count.max())
+    if width == 0:
+        return _Projected(labels, np.zeros((1, 0), dtype=np.intp), np.ones(1))
+    sizes = [comb(n_kept, j) for j in range(width + 1)]
+    n_ranks = sum(sizes)
+    if n_ranks > max(16 * sets.shape[0], 1 << 16):
+        return _project_rows(labels, local.T, count, probs, width)
+    rank += np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)[count]
+    dense = np.bincount(rank, weights=probs, minlength=n_ranks)
+    kept = np.flatnonzero(dense > 0.0)
+    rep = np.empty(n_ranks, dtype=np.intp)
+    rep[rank] = np.arange(rank.size)  # any member of each group represents it
+    return _Projected(labels, _compact(local[:, rep[kept]].T, width), dense[kept])
+
+
+@lru_cache(maxsize=64)
+def _rank_table(n_labels: int, k: int) -> np.ndarray:
+    """Flat ``C(c, p)`` for ``c = -1 .. n_labels - 1`` (``c = -1`` gives 0), ``p = 0 .. k``."""
+    table = np.zeros((n_labels + 1, k + 1), dtype=np.int64)
+    for c in range(n_labels):
+        for p in range(1, k + 1):
+            table[c + 1, p] = comb(c, p)
+    table = table.ravel()
+    table.flags.writeable = False
+    return table
+
+
+def _sorted_rows(name: str, sets: np.ndarray) -> np.ndarray:
+    """Rows with labels ascending and ``-1`` padding at the end; ``ValueError`` on repeats."""
+    big = np.iinfo(np.intp).max
+    srt = np.sort(np.where(sets < 0, big, sets), axis=1)
+    if np.any((srt[:, 1:] == srt[:, :-1]) & (srt[:, 1:] != big)):
+        raise ValueError(f"{name}: a set repeats a label")
+    srt[srt == big] = -1
+    return srt
+
+
+def _compact(local: np.ndarray, width: int) -> np.ndarray:
+    """Move the kept (``>= 0``) labels of each row to the front, in order; ``-1`` padded."""
+    out = np.full((local.shape[0], width), -1, dtype=np.intp)
+    count = np.zeros(local.shape[0], dtype=np.intp)
+    rows = np.arange(local.shape[0])
+    for t in range(local.shape[1]):
+        col = local[:, t]
+        valid = col >= 0
+        out[rows[valid], count[valid]] = col[valid]
+        count += valid
+    return out
+
+
+def _project_rows(labels, local, count, probs, width) -> _Projected:
+    """:func:`_project` when the rank space is too large: ``np.unique`` over compacted rows."""
+    rows, inverse = np.unique(_compact(local, width), axis=0, return_inverse=True)
+    agg = np.bincount(inverse.reshape(-1), weights=probs, minlength=rows.shape[0])
+    keep = agg > 0.0
+    return _Projected(labels, np.ascontiguousarray(rows[keep]), agg[keep])
+
+
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """Validated, projected inputs of one clique."""
+
+    targets: _Projected
+    hazards: _Projected
+    mu: np.ndarray  # (n, L_T) columns of the target footprint
+    alpha: np.ndarray  # (n, L_H)
+    dmu: np.ndarray | None  # (n, L_T, 2)
+    dalpha: np.ndarray | None  # (n, L_H, 2)
+    p_fp: float
+    p_f: float
+
+    @property
+    def n(self) -> int:
+        return self.mu.shape[0]
+
+
+def _check_inputs(
+    target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f
+):
+    """Validate the array API's arguments; return checked arrays (gradients may be ``None``)."""
+    mu = as_float_array("mu", mu, ndim=2)
+    alpha = as_float_array("alpha", alpha, ndim=2)
+    check_probability_array("mu", mu)
+    check_probability_array("alpha", alpha)
+    n = mu.shape[0]
+    if alpha.shape[0] != n:
+        raise ValueError(f"alpha must have one row per robot ({n}), got shape {alpha.shape}")
+    if n > _MAX_ROBOTS:
+        raise ValueError(f"at most {_MAX_ROBOTS} robots per clique (2^n patterns), got {n}")
+    if dmu is not None:
+        dmu = as_float_array("dmu", dmu, ndim=3)
+        if dmu.shape != (*mu.shape, 2):
+            raise ValueError(f"dmu must have shape {(*mu.shape, 2)}, got {dmu.shape}")
+    if dalpha is not None:
+        dalpha = as_float_array("dalpha", dalpha, ndim=3)
+        if dalpha.shape != (*alpha.shape, 2):
+            raise ValueError(f"dalpha must have shape {(*alpha.shape, 2)}, got {dalpha.shape}")
+    t_sets = _check_sets("target_sets", target_sets, mu.shape[1])
+    h_sets = _check_sets("hazard_sets", hazard_sets, alpha.shape[1])
+    t_probs = _check_probs("target_probs", target_probs, t_sets.shape[0])
+    h_probs = _check_probs("hazard_probs", hazard_probs, h_sets.shape[0])
+    p_fp = check_scalar("p_fp", p_fp, low=0.0, high=1.0)
+    p_f = check_scalar("p_f", p_f, low=0.0, high=1.0)
+    return t_sets, t_probs, h_sets, h_probs, mu, alpha, dmu, dalpha, p_fp, p_f
+
+
+def _build(t_sets, t_probs, h_sets, h_probs, mu, alpha, dmu, dalpha, p_fp, p_f) -> _Problem:
+    """Project checked inputs onto the clique footprint (labels with some nonzero mu / alpha)."""
+    tp = _project("target_sets", t_sets, t_probs, np.any(mu > 0.0, axis=0))
+    hp = _project("hazard_sets", h_sets, h_probs, np.any(alpha > 0.0, axis=0))
+    return _Problem(
+        targets=tp,
+        hazards=hp,
+        mu=mu[:, tp.labels],
+        alpha=alpha[:, hp.labels],
+        dmu=None if dmu is None else dmu[:, tp.labels],
+        dalpha=None if dalpha is None else dalpha[:, hp.labels],
+        p_fp=p_fp,
+        p_f=p_f,
+    )
+
+
+def _subproblem(prob: _Problem, robots) -> _Problem:
+    """The problem of a subset of robots, re-projected onto their (smaller) footprint."""
+    robots = np.asarray(robots, dtype=np.intp)
+    mu = prob.mu[robots]
+    alpha = prob.alpha[robots]
+    tp = _reproject(prob.targets, np.any(mu > 0.0, axis=0))
+    hp = _reproject(prob.hazards, np.any(alpha > 0.0, axis=0))
+    return _Problem(
+        targets=tp,
+        hazards=hp,
+        mu=mu[:, tp.labels],
+        alpha=alpha[:, hp.labels],
+        dmu=None if prob.dmu is None else prob.dmu[robots][:, tp.labels],
+        dalpha=None if prob.dalpha is None else prob.dalpha[robots][:, hp.labels],
+        p_fp=prob.p_fp,
+        p_f=prob.p_f,
+    )
+
+
+def _reproject(proj: _Projected, active: np.ndarray) -> _Projected:
+    """Project an already projected distribution further; labels stay local to the parent."""
+    sub = _project("sets", proj.sets, proj.probs, active)
+    return _Projected(sub.labels, sub.sets, sub.probs)
+
+
+# ----------------------------------------------------------------------------------------------
+# the factorized computation
+# ----------------------------------------------------------------------------------------------
+
+
+def _one_minus_padded(x: np.ndarray) -> np.ndarray:
+    """``1 - x`` with an extra last column of ones, so that label ``-1`` contributes 1."""
+    out = np.ones((x.shape[0], x.shape[1] + 1))
+    np.subtract(1.0, x, out=out[:, :-1])
+    return out
+
+
+def _failure_forward(psi: np.ndarray, w: np.ndarray, keep: bool):
+    """Failure-pattern probabilities ``P(F) (2^n,)`` from ``psi (G,)`` and ``w = P(f_i=0|W)``.
+
+    The pattern index is ``sum_i f_i 2^(n-1-i)`` (robot 0 most significant), matching a C-order
+    ``(2,) * n`` tensor.  With ``keep`` the prefix products are returned for the backward sweep.
+    """
+    n, g = w.shape
+    acc = psi[None, :]
+    stored = [acc]
+    for i in range(n):
+        u = np.stack([w[i], 1.0 - w[i]])  # (2, G): P(f_i = 0 | W), P(f_i = 1 | W)
+        acc = (acc[:, None, :] * u[None, :, :]).reshape(-1, g)
+        if keep:
+            stored.append(acc)
+    return acc.sum(axis=1), stored
+
+
+def _failure_backward(pf_bar: np.ndarray, stored, w: np.ndarray) -> np.ndarray:
+    """Adjoint of :func:`_failure_forward`: ``d obj / d w_i(W)`` as ``(n, G)``."""
+    n, g = w.shape
+    bbar = pf_bar[:, None]  # (2^n, 1), broadcasts over W
+    w_bar = np.empty((n, g))
+    for i in range(n - 1, -1, -1):
+        bv = bbar.reshape(1 << i, 2, bbar.shape[-1])
+        prev = stored[i]  # (2^i, G) prefix products of robots < i, times psi
+        u_bar = np.einsum("lfg,lg->fg", np.broadcast_to(bv, (1 << i, 2, g)), prev)
+        w_bar[i] = u_bar[0] - u_bar[1]
+        bbar = bv[:, 0, :] * w[i] + bv[:, 1, :] * (1.0 - w[i])
+    return w_bar
+
+
+def _target_forward(pf: np.ndarray, s0: np.ndarray, c1: np.ndarray, keep: bool):
+    """``P(Z | V)`` as ``(2^n, v)`` from ``P(F)``, ``s0 = P(z_i=0|f_i=0,V)`` and ``c1 = 1 - s0``.
+
+    Sweep ``i`` turns axis ``f_i`` into ``z_i``:
+    ``T'[z_i=0] = T[f_i=0] s0_i + T[f_i=1]`` and ``T'[z_i=1] = T[f_i=0] c1_i``.
+    With ``keep`` the slices ``T[f_i=0]`` are returned for the backward sweep.
+    """
+    n, v = s0.shape
+    t = np.empty((1 << n, v))
+    t[:] = pf[:, None]
+    stored = []
+    for i in range(n):
+        tv = t.reshape(1 << i, 2, 1 << (n - 1 - i), v)
+        f0 = tv[:, 0].copy()
+        tmp = f0 * s0[i]
+        np.add(tmp, tv[:, 1], out=tv[:, 0])
+        np.multiply(f0, c1[i], out=tv[:, 1])
+        if keep:
+            stored.append(f0)
+    return t, stored
+
+
+def _target_backward(gbar: np.ndarray, stored, s0: np.ndarray):
+    """Adjoint of :func:`_target_forward` (overwrites ``gbar``).
+
+    Returns ``d obj / d s0_i(V)`` as ``(n, v)`` and ``d obj / d P(F)`` as ``(2^n,)``.
+    """
+    n, v = s0.shape
+    s0_bar = np.empty((n, v))
+    for i in range(n - 1, -1, -1):
+        gv = gbar.reshape(1 << i, 2, 1 << (n - 1 - i), v)
+        g0 = gv[:, 0]
+        g1 = gv[:, 1]
+        diff = g0 - g1
+        s0_bar[i] = np.einsum("lrv,lrv->v", diff, stored[i])
+        # f0_bar = g0 s0 + g1 c1 = g1 + s0 (g0 - g1);  f1_bar = g0
+        diff *= s0[i]
+        diff += g1
+        g1[...] = g0
+        g0[...] = diff
+    return s0_bar, gbar.sum(axis=1)
+
+
+def _xlogx_terms(p: np.ndarray) -> np.ndarray:
+    """``log p`` where ``p > 0`` and 0 elsewhere (terms with ``p = 0`` carry no weight)."""
+    out = np.zeros_like(p)
+    np.log(p, out=out, where=p > 0.0)
+    return out
+
+
+def _marginal_logs(pz: np.ndarray, n: int) -> np.ndarray:
+    """``sum_i log P(z_i)`` for every joint ``Z`` as ``(2^n,)``."""
+    t = pz.reshape((2,) * n) if n else pz
+    total = np.zeros((2,) * n)
+    for i in range(n):
+        axes = tuple(j for j in range(n) if j != i)
+        marg = t.sum(axis=axes)
+        shape = [1] * n
+        shape[i] = 2
+        total = total + _xlogx_terms(marg).reshape(shape)
+    return total.reshape(-1)
+
+
+def _evaluate(prob: _Problem, objective: str, want_grad: bool):
+    """Value (nats) and optionally the ``(n, 2)`` gradient of one clique objective.
+
+    ``objective`` is ``"mi"`` for ``I[V, Z]`` or ``"tc"`` for the measurements' total
+    correlation ``sum_Z P(Z) log(P(Z) / prod_i P(z_i))`` (``I[z_1; z_2]`` for two robots).
+    """
+    n = prob.n
+    if n == 0:
+        return 0.0, np.zeros((0, 2))
+    tp, hp = prob.targets, prob.hazards
+    phi, psi = tp.probs, hp.probs
+    v = phi.shape[0]
+    t_fac = _one_minus_padded(prob.mu)[:, tp.sets.T]  # (n, k, v): 1 - mu_ij for j in V
+    h_fac = _one_minus_padded(prob.alpha)[:, hp.sets.T]  # (n, k', g)
+    a = _column_product(t_fac)
+    s0 = (1.0 - prob.p_fp) * a  # P(z_i = 0 | f_i = 0, V), eq. (3)
+    c1 = prob.p_fp + (1.0 - prob.p_fp) * (1.0 - a)  # P(z_i = 1 | f_i = 0, V), no cancellation
+    w = (1.0 - prob.p_f) * _column_product(h_fac)  # P(f_i = 0 | W), eq. (2)
+    pf, f_stored = _failure_forward(psi, w, keep=want_grad)
+
+    n_z = 1 << n
+    per_v = n_z * (n // 2 + 4)
+    chunk = max(1, _CHUNK_ELEMENTS // per_v)
+    starts = list(range(0, v, chunk))
+    single = len(starts) == 1
+
+    # pass 1: P(Z) (and the value when no gradient is wanted)
+    pz = np.zeros(n_z)
+    neg_cond_entropy = 0.0
+    first = None
+    for s in starts:
+        sl = slice(s, s + chunk)
+        t, stored = _target_forward(pf, s0[:, sl], c1[:, sl], keep=want_grad and single)
+        pz += t @ phi[sl]
+        if objective == "mi" and not want_grad:
+            neg_cond_entropy += float(np.einsum("zv,zv,v->", t, _xlogx_terms(t), phi[sl]))
+        if single:
+            first = (t, stored)
+    log_pz = _xlogx_terms(pz)
+    if objective == "tc":
+        lz = log_pz - _marginal_logs(pz, n)
+    if not want_grad:
+        if objective == "mi":
+            return max(neg_cond_entropy - float(pz @ log_pz), 0.0), None
+        return max(float(pz @ lz), 0.0), None
+
+    # pass 2: value and adjoints (recomputes the forward per chunk when V is chunked)
+    value = 0.0
+    s0_bar = np.empty((n, v))
+    pf_bar = np.zeros(n_z)
+    for s in starts:
+        sl = slice(s, s + chunk)
+        if single:
+            t, stored = first
+        else:
+            t, stored = _target_forward(pf, s0[:, sl], c1[:, sl], keep=True)
+        if objective == "mi":
+            gbar = _xlogx_terms(t)
+            gbar -= log_pz[:, None]
+            gbar[t <= 0.0] = 0.0
+        else:
+            gbar = np.repeat(lz[:, None], t.shape[1], axis=1)
+        gbar *= phi[sl]
+        value += float(np.einsum("zv,zv->", gbar, t))
+        sb, pb = _target_backward(gbar, stored, s0[:, sl])
+        s0_bar[:, sl] = sb
+        pf_bar += pb
+
+    # chain rule: s0 = (1 - p_fp) a,  a = prod (1 - mu)  ->  d/dmu by leave-one-out products
+    mu_bar = _leave_one_out_scatter(t_fac, tp.sets, (1.0 - prob.p_fp) * s0_bar, prob.mu.shape[1])
+    w_bar = _failure_backward(pf_bar, f_stored, w)
+    alpha_bar = _leave_one_out_scatter(
+        h_fac, hp.sets, (1.0 - prob.p_f) * w_bar, prob.alpha.shape[1]
+    )
+    grad = np.einsum("ij,ijc->ic", mu_bar, prob.dmu) + np.einsum(
+        "ik,ikc->ic", alpha_bar, prob.dalpha
+    )
+    return value, grad
+
+
+def _column_product(fac: np.ndarray) -> np.ndarray:
+    """``prod_t fac[:, t, :]`` for ``fac (n, k, v)``, by a loop over the (few) columns."""
+    out = np.ones((fac.shape[0], fac.shape[2]))
+    for t in range(fac.shape[1]):
+        out *= fac[:, t]
+    return out
+
+
+def _leave_one_out_scatter(fac: np.ndarray, sets: np.ndarray, coef: np.ndarray, n_labels: int):
+    """``d/dx_ij sum_v coef[i, v] prod_{l in set v} (1 - x_il)`` as ``(n, n_labels)``.
+
+    ``fac[i, t, v] = 1 - x[i, sets[v, t]]`` (1 for padding).  The derivative of the product
+    with respect to one factor is the product of the others (prefix times suffix products), so
+    nothing is divided by ``1 - x``.
+    """
+    n, k, v = fac.shape
+    if k == 0 or v == 0 or n_labels == 0:
+        return np.zeros((n, n_labels))
+    contrib = np.empty((n, k, v))
+    acc = -coef  # prefix products times -coef
+    for t in range(k):
+        contrib[:, t] = acc
+        if t + 1 < k:
+            acc = acc * fac[:, t]
+    acc = fac[:, k - 1].copy()  # suffix products
+    for t in range(k - 2, -1, -1):
+        contrib[:, t] *= acc
+        if t > 0:
+            acc *= fac[:, t]
+    idx = np.where(sets.T >= 0, sets.T, n_labels).ravel()  # padding goes to a dropped column
+    out = np.empty((n, n_labels))
+    for i in range(n):
+        out[i] = np.bincount(idx, weights=contrib[i].ravel(), minlength=n_labels + 1)[:-1]
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# public array API
+# ----------------------------------------------------------------------------------------------
+
+
+def mutual_information(
+    target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, *, p_fp, p_f
+) -> float:
+    """Mutual information ``I[X, Z] = I[V_C, Z_C]`` of the targets and a clique's measurements.
+
+    Eqs. (6), (15) and (18): the measurements ``Z`` of the ``n`` robots (rows of ``mu``) with
+    failures marginalized through the hazard belief; in nats.
+
+    Parameters
+    ----------
+    target_sets : array_like of int, shape (S_T, k_T)
+        Target sets as cell labels (columns of ``mu``) padded with ``-1``; whole-world or already
+        projected onto the footprint.
+    target_probs : array_like, shape (S_T,)
+        ``phi``: their probabilities, nonnegative, summing to 1.
+    hazard_sets : array_like of int, shape (S_H, k_H)
+        Hazard sets as labels of the columns of ``alpha``, padded with ``-1``.
+    hazard_probs : array_like, shape (S_H,)
+        ``psi``: their probabilities.
+    mu : array_like, shape (n, m_T)
+        ``mu[i, j] = P(z_i = 1 | f_i = 0, j in X)`` (eq. 8), in ``[0, 1]``.
+    alpha : array_like, shape (n, m_H)
+        ``alpha[i, k] = P(f_i = 1 | k in H)`` (eq. 7), in ``[0, 1]``.
+    p_fp, p_f : float
+        False-positive probability (eq. 3) and failure probability from other causes (eq. 2).
+
+    Returns
+    -------
+    float
+        ``sum_{Z, V} P(Z, V) log(P(Z | V) / P(Z))``, ``>= 0``.
+
+    Raises
+    ------
+    ValueError
+        On bad shapes, NaN/inf, probabilities outside ``[0, 1]``, labels out of range, a set
+        repeating a label inside the footprint, or distributions not summing to 1.
+    """
+    args = _check_inputs(
+        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, None, None, p_fp, p_f
+    )
+    value, _ = _evaluate(_build(*args), "mi", want_grad=False)
+    return value
+
+
+def mutual_information_and_gradient(
+    target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, *, p_fp, p_f
+) -> tuple[float, np.ndarray]:
+    """``I[V_C, Z_C]`` (nats) and its gradient with respect to every robot position, ``(n, 2)``.
+
+    Eqs. (16), (21), (22): ``dI/dq = sum_{Z, V} phi(V) dP(Z | V)/dq log(P(Z | V) / P(Z))``,
+    computed by one backward sweep over the forward tensors.  ``dmu (n, m_T, 2)`` and
+    ``dalpha (n, m_H, 2)`` are the gradients of ``mu[i, :]`` and ``alpha[i, :]`` with respect
+    to ``q_i``.  Other arguments as in :func:`mutual_information`.
+    """
+    args = _check_inputs(
+        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f
+    )
+    return _evaluate(_build(*args), "mi", want_grad=True)
+
+
+def mutual_information_gradient(
+    target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, *, p_fp, p_f
+) -> np.ndarray:
+    """Gradient ``dI[V_C, Z_C]/dq_i`` for every robot ``i`` of the clique, ``(n, 2)``.
+
+    See :func:`mutual_information_and_gradient` (this returns its second output).
+    """
+    return mutual_information_and_gradient(
+        target_sets,
+        target_probs,
+        hazard_sets,
+        hazard_probs,
+        mu,
+        alpha,
+        dmu,
+        dalpha,
+        p_fp=p_fp,
+        p_f=p_f,
+    )[1]
+
+
+def measurement_information(
+    target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, *, p_fp, p_f
+) -> float:
+    """Total correlation of the measurements, ``sum_Z P(Z) log(P(Z) / prod_i P(z_i))`` (nats).
+
+    For two robots this is ``I[z_1; z_2]``, the pairwise term of Hoffmann and Tomlin's PW
+    approximation.  Arguments as in :func:`mutual_information`.
+    """
+    args = _check_inputs(
+        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, None, None, p_fp, p_f
+    )
+    value, _ = _evaluate(_build(*args), "tc", want_grad=False)
+    return value
+
+
+def measurement_information_and_gradient(
+    target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, *, p_fp, p_f
+) -> tuple[float, np.ndarray]:
+    """:func:`measurement_information` and its gradient with respect to every ``q_i``, ``(n, 2)``.
+
+    ``d/dq sum_Z P(Z) log(P(Z) / prod P(z_i)) = sum_Z dP(Z)/dq log(P(Z) / prod P(z_i))`` (the
+    other terms are derivatives of sums of probabilities and vanish).
+    """
+    args = _check_inputs(
+        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f
+    )
+    return _evaluate(_build(*args), "tc", want_grad=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# cliques (Alg. 2)
+# ----------------------------------------------------------------------------------------------
+
+
+def _check_graph_inputs(footprints, adjacency):
+    fp = np.asarray(footprints)
+    if fp.ndim != 2:
+        raise ValueError(f"footprints must be a boolean (n, m) mask, got shape {fp.shape}")
+    if fp.dtype != bool:
+        fp = as_float_array("footprints", fp, ndim=2) != 0.0
+    n = fp.shape[0]
+    if adjacency is None:
+        adj = np.ones((n, n), dtype=bool)
+    else:
+        adj = np.asarray(adjacency)
+        if adj.shape != (n, n):
+            raise ValueError(f"adjacency must have shape {(n, n)}, got {adj.shape}")
+        if adj.dtype != bool:
+            adj = as_float_array("adjacency", adj, ndim=2) != 0.0
+        if not np.array_equal(adj, adj.T):
+            raise ValueError("adjacency must be symmetric (the disk model is)")
+    return fp, adj
+
+
+def overlap_graph(footprints, adjacency=None) -> np.ndarray:
+    """The footprint-overlap graph of Sec. IV-A as a boolean ``(n, n)`` matrix (no self loops).
+
+    Edge ``i - j`` when ``F_i`` and ``F_j`` share a cell *and* ``adjacency[i, j]`` (the robots are
+    within communication range ``R_c``).  Alg. 2 line 6 as printed joins every robot within
+    ``R_c`` without the overlap test; we follow the text of Sec. IV-A.
+
+    Parameters
+    ----------
+    footprints : array_like of bool, shape (n, m)
+        ``footprints[i, j]`` is True when cell ``j`` is in ``F_i`` (e.g.
+        ``models.footprint_mask(mu)``).  To couple robots through shared hazard cells as well,
+        pass ``np.hstack([target_mask, hazard_mask])``.
+    adjacency : array_like of bool, shape (n, n), optional
+        Symmetric communication adjacency; ``None`` means unlimited range.
+    """
+    fp, adj = _check_graph_inputs(footprints, adjacency)
+    f = fp.astype(np.float64)
+    graph = (f @ f.T) > 0.0
+    graph &= adj
+    np.fill_diagonal(graph, False)
+    return graph
+
+
+def cliques(footprints, adjacency=None) -> list[np.ndarray]:
+    """Connected components of :func:`overlap_graph` (the cliques ``C_i`` of Alg. 2).
+
+    Returns a list of sorted robot-index arrays, ordered by their smallest member.
+    """
+    graph = overlap_graph(footprints, adjacency)
+    n = graph.shape[0]
+    if n == 0:
+        return []
+    if n > 64:
+        _, comp = connected_components(csr_matrix(graph), directed=False)
+    else:  # transitive closure by repeated squaring: cheaper than scipy for small teams
+        reach = graph | np.eye(n, dtype=bool)
+        while True:
+            r = reach.astype(np.float64)
+            nxt = (r @ r) > 0.0
+            if np.array_equal(nxt, reach):
+                break
+            reach = nxt
+        comp = np.argmax(reach, axis=1)  # smallest member of each robot's component
+    groups: dict[int, list[int]] = {}
+    for i, c in enumerate(comp):
+        groups.setdefault(int(c), []).append(i)
+    return [np.array(g, dtype=np.intp) for g in sorted(groups.values(), key=min)]
+
+
+def clique_of(i: int, footprints, adjacency=None) -> np.ndarray:
+    """The clique (connected component, Alg. 2) containing robot ``i``, sorted."""
+    comps = cliques(footprints, adjacency)
+    n = sum(len(c) for c in comps)
+    i = _check_robot(i, n)
+    return next(c for c in comps if i in c)
+
+
+def _check_robot(i, n: int) -> int:
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < n:
+        raise ValueError(f"robot index must be an integer in [0, {n - 1}], got {i!r}")
+    return int(i)
+
+
+def method_robots(method: str, i: int, footprints, adjacency=None) -> np.ndarray:
+    """The robots whose measurements robot ``i`` uses under ``method`` (sorted, includes ``i``).
+
+    ``"full"``: all robots; ``"sn"``: ``{i}``; ``"fi"``: ``i`` and its neighbours in
+    :func:`overlap_graph`; ``"ff"``: ``i``'s connected component; ``"pw"``: ``i`` and every robot
+    it can communicate with (each enters only through a pair ``{i, j}``).
+    """
+    fp, adj = _check_graph_inputs(footprints, adjacency)
+    n = fp.shape[0]
+    i = _check_robot(i, n)
+    method = _check_method(method)
+    if method == "full":
+        return np.arange(n)
+    if method == "sn":
+        return np.array([i])
+    if method == "pw":
+        return np.flatnonzero(adj[i] | (np.arange(n) == i))
+    if method == "fi":
+        graph = overlap_graph(fp, adj)
+        return np.flatnonzero(graph[i] | (np.arange(n) == i))
+    return clique_of(i, fp, adj)
+
+
+def _check_method(method) -> str:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    return method
+
+
+def approximate_gradient(
+    method: str,
+    i: int,
+    target_sets,
+    target_probs,
+    hazard_sets,
+    hazard_probs,
+    mu,
+    alpha,
+    dmu,
+    dalpha,
+    *,
+    footprints=None,
+    adjacency=None,
+    p_fp,
+    p_f,
+) -> np.ndarray:
+    """Robot ``i``'s mutual-information gradient ``(2,)`` under one approximation (Sec. VI).
+
+    With ``R(i)`` the robots of :func:`method_robots` and ``z_S`` the measurements of robots
+    ``S``:
+
+    - ``"full"``: ``d/dq_i I[X; Z]`` over all ``n`` robots (exact, eq. 16).
+    - ``"sn"`` (single node, Hoffmann and Tomlin): ``d/dq_i I[X; z_i]``.
+    - ``"pw"`` (pairwise, Hoffmann and Tomlin):
+      ``d/dq_i [sum_j I[X; z_j] - sum_{j<l} I[z_j; z_l]]`` over the robots ``R(i)``; only the
+      terms containing ``z_i`` depend on ``q_i``, so this is
+      ``d/dq_i I[X; z_i] - sum_{l in R(i), l != i} d/dq_i I[z_i; z_l]``.  Hoffmann and Tomlin
+      derive it assuming measurements independent given the target state (then it is exact for
+      two robots); here failures caused by shared hazards (and the joint hazard belief) couple
+      the measurements, so PW differs from Full even for two robots.
+    - ``"fi"`` (footprint intersection): ``d/dq_i I[X; z_{N_i}]`` with ``N_i`` robot ``i`` and its
+      neighbours in :func:`overlap_graph`.
+    - ``"ff"`` (finite footprint, the paper's method, eqs. 18, 20): ``d/dq_i I[V_C; Z_C]`` for
+      robot ``i``'s connected component ``C`` (Alg. 2).
+
+    Parameters
+    ----------
+    method : {"full", "sn", "pw", "fi", "ff"}
+    i : int
+        The robot (row of ``mu``) whose gradient is wanted.
+    target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha
+        As in :func:`mutual_information_and_gradient`, for all ``n`` robots.
+    footprints : array_like of bool, shape (n, m), optional
+        Footprint masks for the graph; default ``mu > 0``.
+    adjacency : array_like of bool, shape (n, n), optional
+        Communication adjacency; default unlimited range.
+    p_fp, p_f : float
+        As in :func:`mutual_information`.
+    """
+    method = _check_method(method)
+    args = _check_inputs(
+        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f
+    )
+    mu_arr = args[4]
+    n = mu_arr.shape[0]
+    i = _check_robot(i, n)
+    if footprints is None:
+        footprints = mu_arr > 0.0
+    robots = method_robots(method, i, footprints, adjacency)
+    t_sets, t_probs, h_sets, h_probs, mu_a, al_a, dmu_a, dal_a, p_fp, p_f = args
+    prob = _build(  # one projection onto the union footprint of the robots used
+        t_sets, t_probs, h_sets, h_probs, mu_a[robots], al_a[robots], dmu_a[robots],
+        dal_a[robots], p_fp, p_f,
+    )
+    local_i = int(np.flatnonzero(robots == i)[0])
+    if method != "pw":
+        return _evaluate(prob, "mi", want_grad=True)[1][local_i]
+    grad = _evaluate(_subproblem(prob, [local_i]), "mi", want_grad=True)[1][0]
+    for j in range(len(robots)):
+        if j != local_i:
+            pair = _subproblem(prob, [local_i, j])
+            grad = grad - _evaluate(pair, "tc", want_grad=True)[1][0]
+    return grad
+
+
+def control_step(q, gradient, *, k: float = 0.5, eps: float = 1e-6) -> np.ndarray:
+    """The control law of eq. (23): ``q + k g / (|g| + eps)``, row-wise for ``(n, 2)`` arrays.
+
+    ``k`` is the maximum step (m), ``eps`` avoids the singularity at critical points; the step is
+    shorter than ``k`` and zero when ``g = 0``.
+    """
+    q = as_float_array("q", q, last=2)
+    g = as_float_array("gradient", gradient, last=2)
+    if q.shape != g.shape:
+        raise ValueError(f"gradient must have the shape of q {q.shape}, got {g.shape}")
+    k = check_scalar("k", k, low=0.0)
+    eps = check_scalar("eps", eps, low=0.0, low_open=True)
+    norm = np.linalg.norm(g, axis=-1, keepdims=True)
+    return q + k * g / (norm + eps)
