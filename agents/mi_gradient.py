@@ -152,7 +152,7 @@ class MIGradientPolicy:
         q = env.world.positions[i]
         _, nodes, src, dst, length, (nx, ny) = self._lattice_for(cfg)
         alpha = e.alpha(nodes)  # (N, m_H)
-        log_s = np.log1p(-cfg.p_f) + np.log1p(-alpha * e.hazards.occupancy()).sum(axis=1)
+        log_s = np.log1p(-cfg.p_f) + np.log1p(-alpha * e.hazard_occupancy()).sum(axis=1)
         risk = -0.5 * (log_s[src] + log_s[dst])  # nats of log-survival per step, edge average
         w = length * (1.0 + self.risk_weight * risk / cfg.step_size)
         n = len(nodes)
@@ -161,7 +161,7 @@ class MIGradientPolicy:
         start = int(np.argmin(np.linalg.norm(nodes - q, axis=1)))
         cost, pred = dijkstra(graph, indices=start, return_predecessors=True)
         centers = e.tree.centers
-        h = _binary_entropy(e.targets.occupancy())
+        h = _binary_entropy(e.target_occupancy())
         if h.max() >= self.resolved_entropy:
             goal_nodes = np.argmin(np.linalg.norm(centers[:, None] - nodes[None], axis=-1), axis=1)
             best = int(np.argmax(h - self.distance_weight * cost[goal_nodes]))

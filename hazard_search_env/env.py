@@ -311,8 +311,8 @@ class HazardSearchParallelEnv(ParallelEnv):
 
     # ---- observations, state, infos -------------------------------------------------------------
     def _belief_maps(self, e: Estimator, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        tgt = spread_over_pixels(e.tree.bounds, e.targets.occupancy(), pixels)
-        haz = spread_over_pixels(e.hazard_grid.bounds, e.hazards.occupancy(), pixels)
+        tgt = spread_over_pixels(e.tree.bounds, e.target_occupancy(), pixels)
+        haz = spread_over_pixels(e.hazard_grid.bounds, e.hazard_occupancy(), pixels)
         return tgt, haz
 
     def _observe(self, i: int) -> np.ndarray:
@@ -372,7 +372,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         return {
             "entropy": float(e.entropy()),
             "expected_targets": e.expected_targets(),
-            "map_targets": e.map_positions(),
+            "map_targets": e.map_positions().copy(),
             "ospa": float(o),
             "gospa": float(g),
             "n_true_targets": len(self.world.targets),

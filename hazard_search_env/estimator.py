@@ -83,6 +83,13 @@ class Estimator:
         self.keys: set[tuple[int, int, int]] = set()
         self._sensor = c.sensor_model
         self._failure = c.failure_model
+        self._cache: dict[str, object] = {}
+
+    def _cached(self, name: str, fn):
+        """Summaries are cached until the next change of either distribution."""
+        if name not in self._cache:
+            self._cache[name] = fn()
+        return self._cache[name]
 
     # ---- cell-averaged models on this belief's grids (eqs. 7-8) ---------------------------
     def mu(self, q) -> np.ndarray:
@@ -114,7 +121,7 @@ class Estimator:
             if m.key not in self.keys:
                 self.keys.add(m.key)
                 new.append(m)
-        h0 = self.targets.entropy()
+        h0 = self.entropy()
         if not new:
             return IncorporateResult(0, h0, h0, h0, 0, 0)
         self.log.extend(new)
@@ -122,6 +129,7 @@ class Estimator:
         z = np.array([m.z for m in new], dtype=np.int64)
         f = np.array([m.f for m in new], dtype=np.int64)
         c = self.config
+        self._cache.clear()
         self.hazards.update(
             rfs.joint_survival_likelihood(self.hazards.sets, self.alpha(q), f, c.p_f)
         )
@@ -131,11 +139,11 @@ class Estimator:
                 rfs.joint_detection_likelihood(self.targets.sets, self.mu(q[working]),
                                                z[working], c.p_fp)
             )
-        h1 = self.targets.entropy()
+        h1 = self.entropy()
         splits = merges = 0
         if adapt:
             splits, merges = self.adapt()
-        h2 = self.targets.entropy() if (splits or merges) else h1
+        h2 = self.entropy()
         return IncorporateResult(len(new), h0, h1, h2, splits, merges)
 
     # ---- grid adaptation (Sec. V-A, Fig. 3) -------------------------------------------------
@@ -149,16 +157,17 @@ class Estimator:
         c = self.config
         merges = 0
         while True:
-            occ = self.targets.occupancy()
+            occ = self.target_occupancy()
             group = next((g for g in self.tree.sibling_groups() if np.all(occ[g] < c.tau_e)), None)
             if group is None:
                 break
             self.targets = self.targets.merge_cells(group)
             self.tree.merge(group)
+            self._cache.clear()
             merges += 1
         splits = 0
         while True:
-            occ = self.targets.occupancy()
+            occ = self.target_occupancy()
             label = next((int(j) for j in cells_to_refine(occ, c.tau_o)
                           if self.tree.can_split(int(j))), None)
             if label is None:
@@ -167,22 +176,33 @@ class Estimator:
                 label, 4, rule=c.refine_rule, multi_share=c.conserving_multi_share
             )
             self.tree.split(label)
+            self._cache.clear()
             splits += 1
         return splits, merges
 
     # ---- summaries ----------------------------------------------------------------------------
+    def target_occupancy(self) -> np.ndarray:
+        """``phi(j in X)`` for every target leaf (eq. 14), cached (read-only)."""
+        return self._cached("occ_t", lambda: _frozen(self.targets.occupancy()))
+
+    def hazard_occupancy(self) -> np.ndarray:
+        """``psi(k in H)`` for every hazard cell (eq. 14), cached (read-only)."""
+        return self._cached("occ_h", lambda: _frozen(self.hazards.occupancy()))
+
     def entropy(self) -> float:
         """Entropy of the target-set distribution ``phi`` in nats."""
-        return self.targets.entropy()
+        return self._cached("entropy", lambda: float(self.targets.entropy()))
 
     def expected_targets(self) -> float:
         """``E|X|`` under ``phi``."""
-        return float(self.targets.expected_cardinality())
+        return self._cached("expected", lambda: float(self.targets.expected_cardinality()))
 
     def map_positions(self) -> np.ndarray:
         """The MAP target set as the centres of its cells, ``(|X_MAP|, 2)``."""
-        labels = np.asarray(self.targets.map_set(), dtype=np.intp)
-        return self.tree.centers[labels] if labels.size else np.zeros((0, 2))
+        def compute():
+            labels = np.asarray(self.targets.map_set(), dtype=np.intp)
+            return _frozen(self.tree.centers[labels] if labels.size else np.zeros((0, 2)))
+        return self._cached("map", compute)
 
     def copy(self) -> Estimator:
         """An exact, independent copy (arrays copied, immutable records shared)."""
@@ -194,4 +214,11 @@ class Estimator:
         new.hazards = self.hazards.copy()
         new.log = list(self.log)
         new.keys = set(self.keys)
+        new._cache = dict(self._cache)  # cached arrays are read-only
         return new
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    a.flags.writeable = False
+    return a

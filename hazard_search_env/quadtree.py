@@ -65,6 +65,7 @@ class Quadtree:
         self.leaves: list[LeafKey] = [(0, i, j) for j in range(ny) for i in range(nx)]
         self._sample_cache: dict[LeafKey, np.ndarray] = {}
         self._samples: CellSamples | None = None
+        self._bounds: np.ndarray | None = None
 
     # ---- geometry ---------------------------------------------------------------------------
     @property
@@ -85,10 +86,18 @@ class Quadtree:
 
     @property
     def bounds(self) -> np.ndarray:
-        """``(m, 4)`` bounds ``[x0, y0, x1, y1]`` of every leaf, in label order."""
-        if not self.leaves:
-            return np.zeros((0, 4))
-        return np.array([self.leaf_bounds(k) for k in self.leaves])
+        """``(m, 4)`` bounds ``[x0, y0, x1, y1]`` of every leaf, in label order (read-only,
+        cached between structure changes)."""
+        if self._bounds is None:
+            keys = np.array(self.leaves, dtype=np.float64).reshape(-1, 3)
+            scale = 2.0 ** keys[:, 0]
+            sx = self.width / self.root_cells[0] / scale
+            sy = self.height / self.root_cells[1] / scale
+            b = np.column_stack([keys[:, 1] * sx, keys[:, 2] * sy,
+                                 (keys[:, 1] + 1) * sx, (keys[:, 2] + 1) * sy])
+            b.flags.writeable = False
+            self._bounds = b
+        return self._bounds
 
     @property
     def centers(self) -> np.ndarray:
@@ -159,6 +168,7 @@ class Quadtree:
         kids = [(d + 1, 2 * i + a, 2 * j + b) for b in (0, 1) for a in (0, 1)]
         self.leaves.extend(kids)
         self._samples = None
+        self._bounds = None
         return list(range(self.n_leaves - 4, self.n_leaves))
 
     def sibling_groups(self) -> list[list[int]]:
@@ -191,6 +201,7 @@ class Quadtree:
             self.leaves.pop(x)
         self.leaves.append(parents.pop())
         self._samples = None
+        self._bounds = None
         return self.n_leaves - 1
 
     def copy(self) -> Quadtree:

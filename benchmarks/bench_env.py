@@ -1,0 +1,78 @@
+"""Env steps per second over whole default episodes with random actions, against MPE2 for scale.
+
+Prints, for ``shared_belief`` False and True and 1, 4 and 8 robots, the env steps per second over
+``--episodes`` whole episodes of ``max_cycles`` steps with uniform random actions (seeded), and
+the same run's steps per second of MPE2's ``simple_spread_v3`` (3 agents, continuous actions),
+with the ratio.  Target on the default scenario (4 robots, decentralized): at least 0.1 times
+MPE2's steps per second.  ``--profile`` prints a cProfile summary of one default episode.
+
+Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_env.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import time
+
+import numpy as np
+
+from hazard_search_env.env import HazardSearchParallelEnv
+
+
+def run_episodes(make, episodes: int, seed: int = 0) -> tuple[float, int]:
+    steps = 0
+    t0 = time.perf_counter()
+    for ep in range(episodes):
+        env = make()
+        env.reset(seed=seed + ep)
+        rng = np.random.default_rng(seed + ep)
+        while env.agents:
+            acts = {a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32)
+                    for a in env.agents}
+            if hasattr(env.action_space(env.agents[0]), "low") and \
+                    env.action_space(env.agents[0]).low.min() >= 0:
+                acts = {a: (v + 1) / 2 for a, v in acts.items()}
+            env.step(acts)
+            steps += 1
+        env.close()
+    return time.perf_counter() - t0, steps
+
+
+def mpe_steps_per_second(episodes: int) -> float:
+    from mpe2 import simple_spread_v3
+
+    wall, steps = run_episodes(
+        lambda: simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=25),
+        episodes * 8)
+    return steps / wall
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=2, help="episodes per configuration")
+    p.add_argument("--profile", action="store_true", help="profile one default episode")
+    args = p.parse_args(argv)
+    mpe = mpe_steps_per_second(args.episodes)
+    print(f"MPE2 simple_spread_v3 (3 agents, continuous): {mpe:,.0f} steps/s")
+    print(f"{'shared_belief':>13} {'robots':>6} {'steps':>6} {'wall [s]':>9} {'steps/s':>8} "
+          f"{'x MPE2':>7}")
+    for shared in (False, True):
+        for n in (1, 4, 8):
+            wall, steps = run_episodes(
+                lambda n=n, shared=shared: HazardSearchParallelEnv(n_robots=n,
+                                                                   shared_belief=shared),
+                args.episodes)
+            sps = steps / wall
+            print(f"{shared!s:>13} {n:>6} {steps:>6} {wall:>9.2f} {sps:>8.1f} {sps / mpe:>7.4f}")
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.enable()
+        run_episodes(lambda: HazardSearchParallelEnv(), 1)
+        prof.disable()
+        pstats.Stats(prof).sort_stats("cumulative").print_stats(25)
+
+
+if __name__ == "__main__":
+    main()
