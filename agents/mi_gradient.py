@@ -11,8 +11,8 @@ model: a failed sensor gives no information, so the gradient points away from li
 Critical points.  The paper is silent on what a robot does where the gradient vanishes (at the
 start far from any unresolved region, or once its local region is resolved).  Here, when
 ``|g| < grad_tol`` or the information available at the robot's position ``I[X; z_i]`` is below
-``mi_tol`` (a local maximum not worth staying at), the robot heads for the most uncertain place it knows of along the safest path its
-own belief allows:
+``mi_tol`` (a local maximum not worth staying at), the robot heads for the most uncertain place
+it knows of along the safest path its own belief allows:
 
 1. a risk map on a lattice of ``planner_spacing`` (1 m): the probability of surviving one step at
    ``x``, ``s(x) = (1 - p_f) prod_k (1 - psi(k in H) alpha(x, k))`` (the mean-field value of
@@ -29,9 +29,9 @@ own belief allows:
 4. the robot moves towards the first lattice node of that path at least 1 m away.
 
 The gradient takes over again once ``I[X; z_i] >= resume_factor * mi_tol`` (hysteresis: without it
-a robot leaving a resolved region is pulled back by the weak gradient of its local maximum).  Hazard avoidance in both modes comes
-from the model (the failure likelihood of eq. 2 under the hazard belief), not from a hand-made
-repulsion.
+a robot leaving a resolved region is pulled back by the weak gradient of its local maximum).
+Hazard avoidance in both modes comes from the model (the failure likelihood of eq. 2 under the
+hazard belief), not from a hand-made repulsion.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def _binary_entropy(p: np.ndarray) -> np.ndarray:
 
 
 class MIGradientPolicy:
-    """Eq. 23 with a selectable MI approximation (``"ff"``, ``"full"``, ``"sn"``, ``"pw"``, ``"fi"``).
+    """Eq. 23 with a selectable MI approximation (``ff``, ``full``, ``sn``, ``pw``, ``fi``).
 
     Parameters
     ----------

@@ -48,10 +48,7 @@ def parse_overrides(items: list[str] | None) -> dict:
         try:
             val = json.loads(raw)
         except json.JSONDecodeError:
-            if "," in raw:
-                val = [json.loads(x) for x in raw.split(",")]
-            else:
-                val = raw
+            val = [json.loads(x) for x in raw.split(",")] if "," in raw else raw
         if isinstance(val, list):
             val = tuple(val)
         out[key.strip()] = val

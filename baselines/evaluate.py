@@ -62,7 +62,7 @@ def _one(args: tuple) -> tuple[dict, np.ndarray]:
         "n_true_targets": res.n_true_targets,
         "steps": res.steps,
         "wall_time_s": round(res.wall_time, 3),
-        "ff_cut_share": "" if "ff_cut_share" not in res.extra else res.extra["ff_cut_share"],
+        "ff_cut_share": res.extra.get("ff_cut_share", ""),
     }
     return row, res.ospa.mean(axis=1)
 
@@ -89,7 +89,8 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
             cells.append(f"{m:.3f} ± {h:.3f}")
         hit = np.array([float(r["steps_to_ospa_1m"]) for r in rs if r["steps_to_ospa_1m"] != ""])
         m, h = _ci95(hit)
-        cells.append(f"{m:.1f} ± {h:.1f} ({hit.size}/{len(rs)})" if hit.size else f"- (0/{len(rs)})")
+        n_runs = len(rs)
+        cells.append(f"{m:.1f} ± {h:.1f} ({hit.size}/{n_runs})" if hit.size else f"- (0/{n_runs})")
         lines.append(f"| {p} | {len(rs)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -26,7 +26,7 @@ from rich.table import Table
 
 from agents.mi_gradient import MIGradientPolicy
 from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.rendering import figure_to_rgb, fig6, render_frame
+from hazard_search_env.rendering import fig6, figure_to_rgb, render_frame
 
 from .common import parse_overrides, run_episode
 

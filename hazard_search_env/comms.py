@@ -10,6 +10,8 @@ measurements a robot had not shared when it failed are lost with it.
 
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 
 from .world import Measurement
@@ -43,6 +45,7 @@ class Communication:
         n = self.n_robots + 1
         self.last_contact = np.full((n, n), -1, dtype=np.int64)
         self.own_logs: list[list[Measurement]] = [[] for _ in range(self.n_robots)]
+        self._steps: list[list[int]] = [[] for _ in range(self.n_robots)]
 
     @property
     def base(self) -> int:
@@ -50,12 +53,20 @@ class Communication:
         return self.n_robots
 
     def record(self, m: Measurement) -> None:
-        """Add robot ``m.robot``'s own new measurement to its outbox log."""
+        """Add robot ``m.robot``'s own new measurement to its outbox log (in step order)."""
+        steps = self._steps[m.robot]
+        if steps and m.step < steps[-1]:
+            raise ValueError(f"measurements must be recorded in step order, got {m.key}")
         self.own_logs[m.robot].append(m)
+        steps.append(m.step)
+
+    def _since(self, robot: int, tau: int) -> list[Measurement]:
+        return self.own_logs[robot][bisect_right(self._steps[robot], tau):]
 
     def forget(self, robot: int) -> None:
         """A robot failed: its unshared log is lost and its contact times reset."""
         self.own_logs[robot] = []
+        self._steps[robot] = []
         self.last_contact[robot, :] = -1
         self.last_contact[:, robot] = -1
 
@@ -72,13 +83,13 @@ class Communication:
             act = np.asarray(active, dtype=bool)
             adj &= act[:, None] & act[None, :]
         inbox: list[list[Measurement]] = [[] for _ in range(self.n_robots + 1)]
-        for i, j in zip(*np.nonzero(np.triu(adj))):
+        for i, j in zip(*np.nonzero(np.triu(adj)), strict=True):
             tau = self.last_contact[i, j]
             if tau >= t:
                 continue
             if i < self.n_robots:
-                inbox[j].extend(m for m in self.own_logs[i] if m.step > tau)
+                inbox[j].extend(self._since(i, tau))
             if j < self.n_robots:
-                inbox[i].extend(m for m in self.own_logs[j] if m.step > tau)
+                inbox[i].extend(self._since(j, tau))
             self.last_contact[i, j] = self.last_contact[j, i] = t
         return adj, inbox

@@ -129,7 +129,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.estimators: list[Estimator] = []
         self.base_estimator: Estimator | None = None
 
-    # ---- spaces ---------------------------------------------------------------------------------
+    # ---- spaces ------------------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._observation_space
@@ -143,7 +143,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
         return self.agent_name_mapping[agent]
 
-    # ---- reset ------------------------------------------------------------------------------------
+    # ---- reset -------------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
@@ -178,7 +178,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         infos = {a: self._info(i) for i, a in enumerate(self.agents)}
         return obs, infos
 
-    # ---- step -------------------------------------------------------------------------------------
+    # ---- step --------------------------------------------------------------------------------------
     def _actions_array(self, actions: dict) -> np.ndarray:
         if self.world is None:
             raise RuntimeError("step() called before reset()")
@@ -291,7 +291,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         np.fill_diagonal(adj, False)
         return adj
 
-    # ---- information ------------------------------------------------------------------------------
+    # ---- information -------------------------------------------------------------------------------
     def information_gain(self, i: int, q=None) -> float:
         """``I[X; z_i]`` at ``q`` (default: robot ``i``'s position) under robot ``i``'s belief."""
         e = self.estimators[i]
@@ -315,6 +315,10 @@ class HazardSearchParallelEnv(ParallelEnv):
         haz = spread_over_pixels(e.hazard_grid.bounds, e.hazard_occupancy(), pixels)
         return tgt, haz
 
+    def _global_maps(self, e: Estimator) -> tuple[np.ndarray, np.ndarray]:
+        """Coarse maps on the hazard grid's cells (cached with the belief's summaries)."""
+        return e._cached("global_maps", lambda: self._belief_maps(e, self._global_pixels))
+
     def _observe(self, i: int) -> np.ndarray:
         cfg = self.config
         lay = self.observation_layout
@@ -337,7 +341,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             grid = np.zeros((lay.ego_pixels, lay.ego_pixels), dtype=np.float32)
             np.add.at(grid, (ij[ok, 0], ij[ok, 1]), 1.0)
             out[lay["ego_robots"].slice] = grid.ravel()
-        gt, gh = self._belief_maps(e, self._global_pixels)
+        gt, gh = self._global_maps(e)
         out[lay["global_targets"].slice] = gt
         out[lay["global_hazards"].slice] = gh
         out[lay["state"].slice] = [q[0] / cfg.width, q[1] / cfg.height, self.t / cfg.max_cycles,
@@ -352,7 +356,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         parts = [q[:, 0] / cfg.width, q[:, 1] / cfg.height,
                  (self.t - self.birth) / cfg.max_cycles, [self.t / cfg.max_cycles]]
         for e in self.estimators:
-            parts.extend(self._belief_maps(e, self._global_pixels))
+            parts.extend(self._global_maps(e))
         s = np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
         return np.clip(s.astype(np.float32), self.state_space.low, self.state_space.high)
 
@@ -385,7 +389,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             "comm_graph": self._last_adjacency.copy(),
         }
 
-    # ---- rendering --------------------------------------------------------------------------------
+    # ---- rendering ---------------------------------------------------------------------------------
     def render(self):
         if self.render_mode is None:
             return None

@@ -198,9 +198,13 @@ class Estimator:
         return self._cached("expected", lambda: float(self.targets.expected_cardinality()))
 
     def map_positions(self) -> np.ndarray:
-        """The MAP target set as the centres of its cells, ``(|X_MAP|, 2)``."""
+        """The target-set estimate as the centres of its cells, ``(|X|, 2)``.
+
+        The estimate is Mahler's marginal MAP (:meth:`rfs.RFSDistribution.marginal_map_set`):
+        the most probable set of the most probable cardinality.
+        """
         def compute():
-            labels = np.asarray(self.targets.map_set(), dtype=np.intp)
+            labels = np.asarray(self.targets.marginal_map_set(), dtype=np.intp)
             return _frozen(self.tree.centers[labels] if labels.size else np.zeros((0, 2)))
         return self._cached("map", compute)
 

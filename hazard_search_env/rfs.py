@@ -973,6 +973,20 @@ class RFSDistribution:
         row = self.sets[int(np.argmax(self.probs))]
         return row[row >= 0].copy()
 
+    def marginal_map_set(self) -> np.ndarray:
+        """Mahler's marginal multitarget (MaM) estimate: the most probable set of the most
+        probable cardinality ``n* = argmax_n P(|X| = n)``, labels ascending.
+
+        Unlike :meth:`map_set` it is not biased towards small sets when the mass of a
+        cardinality is spread over neighbouring cells (one target near a corner shared by four
+        leaves gives four sets of about 1/4 each, while the empty set is a single row).
+        """
+        off = _enumeration(self.n_cells, self.max_size).offsets
+        n_star = int(np.argmax(self.cardinality()))
+        block = self.probs[off[n_star] : off[n_star + 1]]
+        row = self.sets[off[n_star] + int(np.argmax(block))]
+        return row[row >= 0].copy()
+
     # -- changes of the cells (Sec. V, Alg. 3 and 4) ------------------------------------------
     @staticmethod
     def _append(base: RFSDistribution, n_children: int, weights: np.ndarray):

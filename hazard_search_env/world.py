@@ -58,9 +58,8 @@ def start_positions(config: HazardSearchConfig, n: int | None = None) -> np.ndar
     cx, cy = config.width / 2, config.height / 2
     heading = np.arctan2(cy - by, cx - bx)
     angles = heading + np.linspace(-np.pi / 4, np.pi / 4, n) if n > 1 else np.array([heading])
-    pos = np.column_stack(
-        [bx + config.start_arc_radius * np.cos(angles), by + config.start_arc_radius * np.sin(angles)]
-    )
+    r = config.start_arc_radius
+    pos = np.column_stack([bx + r * np.cos(angles), by + r * np.sin(angles)])
     return clip_to_world(pos, config)
 
 
@@ -155,7 +154,7 @@ class World:
         self.positions = clip_to_world(
             self.positions + self.config.step_size * a / norm, self.config
         )
-        for traj, p in zip(self.trajectories, self.positions):
+        for traj, p in zip(self.trajectories, self.positions, strict=True):
             traj.append(tuple(p))
 
     def failure_probability(self, q=None) -> np.ndarray:

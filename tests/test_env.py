@@ -100,12 +100,12 @@ def test_determinism_over_300_steps_with_failures_and_refinement():
     t1 = rollout(e1, seed=11, steps=300, options=opts)
     t2 = rollout(e2, seed=11, steps=300, options=opts)
     assert len(t1) == len(t2) == 301
-    for a, b in zip(t1, t2):
+    for a, b in zip(t1, t2, strict=True):
         np.testing.assert_array_equal(a, b)
     assert e1.world.failures.sum() > 0, "scenario should include failures"
     assert max(max(h) for h in e1.cells_history) > 4, "scenario should include refinement"
     t3 = rollout(hazard_search_v0.parallel_env(**cfg), seed=12, steps=20, options=opts)
-    assert not all(np.array_equal(a, b) for a, b in zip(t1, t3))
+    assert not all(np.array_equal(a, b) for a, b in zip(t1, t3, strict=False))
 
 
 def test_observation_layout_is_named_and_consistent():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -98,15 +97,13 @@ def test_enumerate_sets_matches_itertools(m, k):
     np.testing.assert_array_equal(rfs.set_index(sets, m, k), np.arange(len(sets)))
 
 
-def test_enumerate_large_counts_and_speed():
+def test_enumerate_large_counts():
     expected = {16: 2517, 32: 41449, 48: 213053, 64: 679121}
     for m, count in expected.items():
         assert rfs.n_sets(m, 4) == count
     rfs._CACHE.pop((64, 4), None)  # force a fresh build (unless a live distribution holds it)
     rfs._ALIVE_BY_KEY.pop((64, 4), None)
-    t0 = time.perf_counter()
-    sets = rfs.enumerate_sets(64, 4)
-    assert time.perf_counter() - t0 < 1.0
+    sets = rfs.enumerate_sets(64, 4)  # speed is measured in benchmarks/bench_filters.py
     assert sets.shape == (679121, 4)
     # spot-check rows against the brute-force rank: sizes change at C-sum offsets
     assert list(sets[1 + 64]) == [0, 1, -1, -1]
@@ -582,3 +579,17 @@ def test_update_extreme_scales_and_log_support():
     ref = np.r_[0.0, np.exp(ll[1:] + 2000.0)]
     np.testing.assert_allclose(e.probs, ref / ref.sum(), rtol=1e-12)
     np.testing.assert_allclose(log_ev, -2000.0 + np.log(np.mean(ref[1:])), rtol=1e-12)
+
+
+def test_marginal_map_picks_the_most_probable_cardinality_first():
+    sets = rfs.enumerate_sets(4, 1)  # {}, {0}, {1}, {2}, {3}
+    d = rfs.RFSDistribution(sets, np.array([0.3, 0.2, 0.2, 0.15, 0.15]))
+    np.testing.assert_array_equal(d.map_set(), [])  # the joint MAP is the empty set ...
+    np.testing.assert_array_equal(d.marginal_map_set(), [0])  # ... but P(|X| = 1) = 0.7
+    # brute force over all sets of the argmax cardinality
+    d2 = rfs.RFSDistribution.uniform_prior(5, 2)
+    d2.update(np.linspace(0.1, 1.0, d2.n_sets))
+    card = d2.cardinality()
+    n = int(np.argmax(card))
+    best = max((p, tuple(r[r >= 0])) for r, p in zip(d2.sets, d2.probs, strict=True) if (r >= 0).sum() == n)
+    np.testing.assert_array_equal(d2.marginal_map_set(), best[1])
