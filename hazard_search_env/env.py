@@ -129,7 +129,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.estimators: list[Estimator] = []
         self.base_estimator: Estimator | None = None
 
-    # ---- spaces ------------------------------------------------------------------------------------
+    # ---- spaces ----------------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._observation_space
@@ -143,7 +143,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
         return self.agent_name_mapping[agent]
 
-    # ---- reset -------------------------------------------------------------------------------------
+    # ---- reset -----------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
@@ -178,7 +178,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         infos = {a: self._info(i) for i, a in enumerate(self.agents)}
         return obs, infos
 
-    # ---- step --------------------------------------------------------------------------------------
+    # ---- step ------------------------------------------------------------------------------------
     def _actions_array(self, actions: dict) -> np.ndarray:
         if self.world is None:
             raise RuntimeError("step() called before reset()")
@@ -291,7 +291,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         np.fill_diagonal(adj, False)
         return adj
 
-    # ---- information -------------------------------------------------------------------------------
+    # ---- information -----------------------------------------------------------------------------
     def information_gain(self, i: int, q=None) -> float:
         """``I[X; z_i]`` at ``q`` (default: robot ``i``'s position) under robot ``i``'s belief."""
         e = self.estimators[i]
@@ -389,7 +389,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             "comm_graph": self._last_adjacency.copy(),
         }
 
-    # ---- rendering ---------------------------------------------------------------------------------
+    # ---- rendering -------------------------------------------------------------------------------
     def render(self):
         if self.render_mode is None:
             return None

@@ -591,5 +591,6 @@ def test_marginal_map_picks_the_most_probable_cardinality_first():
     d2.update(np.linspace(0.1, 1.0, d2.n_sets))
     card = d2.cardinality()
     n = int(np.argmax(card))
-    best = max((p, tuple(r[r >= 0])) for r, p in zip(d2.sets, d2.probs, strict=True) if (r >= 0).sum() == n)
+    rows = zip(d2.sets, d2.probs, strict=True)
+    best = max((p, tuple(r[r >= 0])) for r, p in rows if (r >= 0).sum() == n)
     np.testing.assert_array_equal(d2.marginal_map_set(), best[1])
