@@ -43,3 +43,11 @@ def test_run_gradient_policy_writes_figure_gif_and_summary(tmp_path):
     for key in ("final_ospa_mean", "expected_targets_robot0", "true_targets", "failures",
                 "wall_time_s"):
         assert key in saved
+
+
+def test_compare_refinement_quick(tmp_path):
+    from baselines import compare_refinement
+
+    table = compare_refinement.main(["--quick", "--out", str(tmp_path), "--workers", "1"])
+    assert "| paper | 0.6 | 0.05 |" in table and "| conserving | 0.6 | 0.05 |" in table
+    assert (tmp_path / "refinement.md").read_text() == table
