@@ -122,7 +122,7 @@ class HazardSearchConfig:
     max_leaves: int = 48
     tau_o: float = 0.6
     tau_e: float = 0.05
-    refine_rule: str = "paper"
+    refine_rule: str = "conserving"
     conserving_multi_share: float = 0.05
     hazard_cells: tuple[int, int] = (8, 8)
     # control and communication
