@@ -125,6 +125,7 @@ class HazardSearchParallelEnv(ParallelEnv):
                                            config.hazard_cells)
         self._np_random, _ = seeding.np_random(None)
         self._fig = None
+        self._viewer = None
         self.world: World | None = None
         self.estimators: list[Estimator] = []
         self.base_estimator: Estimator | None = None
@@ -402,14 +403,23 @@ class HazardSearchParallelEnv(ParallelEnv):
         frame = figure_to_rgb(self._fig)
         if self.render_mode == "rgb_array":
             return frame
+        if self._viewer is None:
+            from .rendering import HumanViewer
+
+            self._viewer = HumanViewer(self.metadata["render_fps"])
+        self._viewer.show(frame)
         return None
 
     def close(self) -> None:
         if self._fig is not None:
             self._fig.clear()
             self._fig = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
 
     def __getstate__(self):
         d = self.__dict__.copy()
         d["_fig"] = None
+        d["_viewer"] = None
         return d

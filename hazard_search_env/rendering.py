@@ -10,16 +10,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import matplotlib
+import numpy as np
+from matplotlib.collections import PatchCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
 
-matplotlib.use("Agg", force=False)
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import PatchCollection  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle, Rectangle  # noqa: E402
-
-__all__ = ["draw_cells", "draw_scene", "render_frame", "figure_to_rgb", "fig6"]
+__all__ = ["draw_cells", "draw_scene", "render_frame", "figure_to_rgb", "fig6", "HumanViewer"]
 
 TARGET_COLOR = "#f28e2b"
 HAZARD_COLOR = "#d62728"
@@ -106,7 +102,7 @@ def figure_to_rgb(fig: Figure) -> np.ndarray:
 def fig6(world, estimator, entropy: Sequence[float], n_cells: Sequence[int], path=None) -> Figure:
     """The paper's Fig. 6 as one figure: (a) paths with truth, (b) target occupancy on the
     adaptive grid, (c) entropy and number of cells over time, (d) hazard occupancy."""
-    fig = plt.figure(figsize=(12.0, 3.4), dpi=110)
+    fig = Figure(figsize=(12.0, 3.4), dpi=110)  # no pyplot: works with no display
     axes = fig.subplots(1, 4)
     cfg = world.config
     draw_scene(axes[0], world, estimator, show_footprints=False, show_hazard_belief=False,
@@ -131,3 +127,41 @@ def fig6(world, estimator, entropy: Sequence[float], n_cells: Sequence[int], pat
     if path is not None:
         fig.savefig(path)
     return fig
+
+
+class HumanViewer:
+    """``render_mode="human"``: shows frames in a pyplot window when the backend is interactive;
+    with no display (a non-interactive backend such as Agg) it only keeps the last frame."""
+
+    def __init__(self, fps: int) -> None:
+        self.fps = fps
+        self.last_frame: np.ndarray | None = None
+        self._fig = None
+        self._img = None
+
+    @staticmethod
+    def interactive() -> bool:
+        backend = matplotlib.get_backend().lower()
+        return backend not in {"agg", "pdf", "ps", "svg", "cairo", "template"} and \
+            "inline" not in backend
+
+    def show(self, frame: np.ndarray) -> None:
+        self.last_frame = frame
+        if not self.interactive():
+            return
+        import matplotlib.pyplot as plt
+
+        if self._fig is None or not plt.fignum_exists(self._fig.number):
+            self._fig = plt.figure("hazard_search_v0")
+            self._img = self._fig.gca().imshow(frame)
+            self._fig.gca().set_axis_off()
+        else:
+            self._img.set_data(frame)
+        plt.pause(1.0 / self.fps)
+
+    def close(self) -> None:
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None

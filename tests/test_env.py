@@ -72,6 +72,7 @@ def test_render_headless():
     human = hazard_search_v0.parallel_env(render_mode="human", **SMALL)
     human.reset(seed=0)
     human.step({a: np.zeros(2) for a in human.agents})
+    assert human._viewer.last_frame.shape == frame.shape  # headless: drawn, not shown
     human.close()
 
 
