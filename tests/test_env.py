@@ -265,3 +265,18 @@ def test_sb3_env_checker():
         warnings.simplefilter("ignore")
         check_env(env.unwrapped, warn=True)
     assert sb3.__version__
+
+
+def test_robot_sitting_on_a_target_raises_its_cell_above_tau_o():
+    cfg = dict(SMALL, n_hazards=0, comm_radius=0.1, max_cycles=60)
+    env = hazard_search_v0.parallel_env(**cfg)
+    env.reset(seed=0, options={"targets": [[3.2, 6.9]], "hazards": [],
+                               "robots": [[3.2, 6.9], [9.5, 0.5]]})
+    peak = 0.0
+    for _ in range(60):
+        env.step({a: np.zeros(2) for a in env.agents})
+        e = env.estimators[0]
+        label = e.tree.locate(np.array([[3.2, 6.9]]))[0]
+        peak = max(peak, e.target_occupancy()[label])
+    assert peak > env.config.tau_o
+    assert e.tree.leaf_size(e.tree.leaves[label])[0] < 5.0  # and the grid refined there
