@@ -72,3 +72,33 @@ def test_lawnmower_sweeps_its_strip_and_random_is_seeded():
     r1.reset(3)
     r2.reset(3)
     np.testing.assert_array_equal(r1.act(None, {"a": 0})["a"], r2.act(None, {"a": 0})["a"])
+
+
+def test_critical_point_planner_goes_around_a_believed_hazard():
+    """At a critical point the robot heads for the uncertain leaf along a path that its hazard
+    belief says is safe (model-based, no hand-made repulsion)."""
+    from hazard_search_env.rfs import RFSDistribution
+
+    env = hazard_search_v0.parallel_env(n_robots=1, n_hazards=0)
+    env.reset(seed=0, options={"robots": [[2.5, 10.0]], "hazards": []})
+    e = env.estimators[0]
+    goal = int(e.tree.locate(np.array([[17.5, 12.5]]))[0])
+    t_probs = np.zeros(e.targets.n_sets)
+    t_probs[0] = 0.5  # the empty set ...
+    t_probs[1 + goal] = 0.5  # ... or one target in the goal leaf: only that leaf is uncertain
+    e.targets = RFSDistribution(e.targets.sets, t_probs)
+    hazard_cell = int(e.hazard_grid.locate(np.array([[10.0, 10.0]]))[0])
+    h_probs = np.zeros(e.hazards.n_sets)
+    h_probs[1 + hazard_cell] = 1.0  # a hazard known to be in the cell [10, 12.5] x [10, 12.5]
+    e.hazards = RFSDistribution(e.hazards.sets, h_probs)
+    e._cache.clear()
+    pol = MIGradientPolicy()
+    centre = e.hazard_grid.centers[hazard_cell]
+    q = env.world.positions[0].copy()
+    closest = np.inf
+    for _ in range(60):
+        env.world.positions[0] = q
+        q = q + env.config.step_size * pol._fallback(env, 0)
+        closest = min(closest, np.abs(q - centre).max())  # Chebyshev distance to the cell centre
+    assert np.linalg.norm(q - np.array([17.5, 12.5])) < 1.5  # reached the uncertain leaf
+    assert closest > 1.25 + 1.0  # never entered the hazard cell or came within 1 m of it
