@@ -26,6 +26,7 @@ VARIANTS = [
     ("conserving", 0.5, 0.05),
     ("conserving", 0.7, 0.05),
     ("conserving", 0.6, 0.1),
+    ("conserving", 0.4, 0.05),
 ]
 
 
@@ -36,10 +37,15 @@ def main(argv: list[str] | None = None) -> str:
     p.add_argument("--steps", type=int, default=None)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", default="out/refinement")
+    p.add_argument("--variants", default=None,
+                   help="comma-separated rule:tau_o:tau_e (default: the built-in list)")
     p.add_argument("--quick", action="store_true", help="tiny smoke run (2 variants)")
     args = p.parse_args(argv)
     out = Path(args.out)
     variants = VARIANTS[::2][:2] if args.quick else VARIANTS
+    if args.variants:
+        variants = [(r, float(o), float(e)) for r, o, e in
+                    (v.split(":") for v in args.variants.split(","))]
     lines = ["| rule | tau_o | tau_e | final OSPA (m) | final entropy (nats) | card. error | "
              "failures | OSPA < 1 m reached | wall (s) |", "|" + "---|" * 9]
     for rule, tau_o, tau_e in variants:
