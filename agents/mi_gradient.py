@@ -117,13 +117,19 @@ class MIGradientPolicy:
             p_fp=cfg.p_fp, p_f=cfg.p_f)
         mi_here = information.mutual_information(*args, mu[:1], alpha[:1], p_fp=cfg.p_fp,
                                                  p_f=cfg.p_f)
-        if self.method == "ff":  # how often the comm range cuts a footprint-overlap clique
-            fp = mu > 0
-            clique = information.clique_of(0, fp, adj)
-            uncut = information.clique_of(0, fp, np.ones_like(adj))
-            self.clique_sizes.append(len(clique))
-            self.clique_cut.append(len(uncut) > len(clique))
+        if self.method == "ff":
+            self._record_cut(env, i, robots, mu > 0, adj)
         return g, mi_here
+
+    def _record_cut(self, env, i: int, robots: np.ndarray, fp_known, adj_known) -> None:
+        """Statistics only (ground truth, not used for control): is robot ``i``'s FF clique
+        smaller than its clique in the footprint-overlap graph of the whole team with unlimited
+        communication?  That happens when ``R_c`` cuts an overlap edge or hides a chain."""
+        used = set(robots[information.clique_of(0, fp_known, adj_known)].tolist())
+        fp_all = env.estimators[i].mu(env.world.positions) > 0
+        uncut = set(information.clique_of(i, fp_all, None).tolist())
+        self.clique_sizes.append(len(used))
+        self.clique_cut.append(uncut != used)
 
     def _lattice_for(self, cfg):
         key = (cfg.width, cfg.height, self.planner_spacing)
