@@ -20,12 +20,13 @@ it knows of along the safest path its own belief allows:
 2. shortest paths (Dijkstra, 8-connected) from the robot with edge cost
    ``length * (1 + risk_weight * (-log s) / k)``: metres plus ``risk_weight`` metres per nat of
    expected log-survival along the edge (``k`` the step size: ``length / k`` steps);
-3. the goal is the target leaf maximizing ``h(phi_j) - distance_weight * cost_j`` (``h`` the
-   binary entropy of the leaf's occupancy, ``cost_j`` the path cost to its centre); if no leaf
+3. the goal is the target leaf maximizing ``h(phi_j) / (cost_j + R)`` (``h`` the binary entropy
+   of the leaf's occupancy, ``cost_j`` the path cost to its centre, ``R`` the sensor radius):
+   uncertainty per metre travelled, so any uncertain leaf beats a resolved one; if no leaf
    is uncertain (``max h < resolved_entropy``: the belief considers the world resolved, which a
    model mismatch such as a target in the corner of a coarse cell can cause), the goal is the
    lattice node least exposed to the sensor so far, ``sum_t g_s(q_t, x)`` over the measurement
-   positions in the robot's log, discounted by ``distance_weight * cost`` (coverage);
+   positions in the robot's log, plus ``distance_weight * cost`` (coverage);
 4. the robot moves towards the first lattice node of that path at least 1 m away.
 
 The gradient takes over again once ``I[X; z_i] >= resume_factor * mi_tol`` (hysteresis: without it
@@ -67,7 +68,7 @@ class MIGradientPolicy:
     resume_factor : float
         An exploring robot returns to the gradient once ``I[X; z_i] >= resume_factor * mi_tol``.
     distance_weight : float
-        Nats per metre traded against distance when choosing where to go from a critical point.
+        Exposure per metre traded against distance when choosing a coverage goal.
     risk_weight : float
         Metres of detour accepted per nat of expected log-survival on the way (planner).
     resolved_entropy : float
@@ -170,7 +171,7 @@ class MIGradientPolicy:
         h = _binary_entropy(e.target_occupancy())
         if h.max() >= self.resolved_entropy:
             goal_nodes = np.argmin(np.linalg.norm(centers[:, None] - nodes[None], axis=-1), axis=1)
-            best = int(np.argmax(h - self.distance_weight * cost[goal_nodes]))
+            best = int(np.argmax(h / (cost[goal_nodes] + cfg.sensor_radius)))
             node, target = int(goal_nodes[best]), centers[best]
         else:  # coverage: the least observed place, not too far
             seen = np.array([m_.position for m_ in e.log], dtype=np.float64).reshape(-1, 2)
