@@ -120,7 +120,7 @@ class HazardSearchConfig:
     root_cells: tuple[int, int] = (4, 4)
     min_leaf_size: float = 1.25
     max_leaves: int = 48
-    tau_o: float = 0.5
+    tau_o: float = 0.6
     tau_e: float = 0.05
     refine_rule: str = "conserving"
     conserving_multi_share: float = 0.05
