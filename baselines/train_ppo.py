@@ -45,6 +45,8 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from agents.ppo import (
+    MODEL_FILE,
+    VECNORM_FILE,
     ParallelEnvVecEnv,
     PPOPolicy,
     RasterFeaturesExtractor,
@@ -79,6 +81,9 @@ class Args:
     train_shared_belief: bool = False
     """train on the centralized shared-belief variant (faster steps); evaluation still runs the
     config as given"""
+    init_from: str = ""
+    """continue from a saved policy directory (its model.zip and vecnormalize.pkl); the network
+    arguments below are then taken from the saved model"""
     policy: str = "mlp"
     """network: 'mlp' (MLP over the flat observation) or 'cnn' (agents.ppo.RasterFeaturesExtractor
     over the named rasters, then an MLP)"""
@@ -232,6 +237,7 @@ class CurveCallback(BaseCallback):
         if self._returns:
             self.logger.record("hazard/train_final_ospa", float(np.mean(self._ospa)))
         self._returns, self._ospa = [], []
+        self.write()
 
     def evaluate(self) -> dict:
         venv = self.model.get_env()
@@ -264,31 +270,43 @@ class CurveCallback(BaseCallback):
                     w.writerows(rows)
 
 
-def plot_learning_curve(rows: list[dict], evals: list[dict], path: Path, title: str) -> None:
-    """Training return and final OSPA (training episodes and periodic evaluations) over steps."""
+def _smooth(y: list[float], window: int = 15) -> np.ndarray:
+    """Trailing moving average (shorter at the start)."""
+    y = np.asarray(y, dtype=float)
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    n = np.minimum(np.arange(1, y.size + 1), window)
+    return (c[1:] - c[np.arange(1, y.size + 1) - n]) / n
+
+
+def plot_learning_curve(rows: list[dict], evals: list[dict], path: Path, title: str,
+                        window: int = 15) -> None:
+    """Training return and final OSPA (training episodes, raw and a ``window``-rollout moving
+    average, and the periodic deterministic evaluations) over agent-steps."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
-    tr = [r for r in rows if r["train_return"] != ""]
-    if tr:
-        ax0.plot([r["timesteps"] for r in tr], [r["train_return"] for r in tr], lw=1)
-    ax0.set_xlabel("agent-steps")
-    ax0.set_ylabel("episode return per robot (raw)")
-    ax0.set_title("training return")
-    to = [r for r in rows if r["train_final_ospa"] != ""]
-    if to:
-        ax1.plot([r["timesteps"] for r in to], [r["train_final_ospa"] for r in to], lw=1,
-                 alpha=0.6, label="training episodes")
+    for ax, key, label in ((ax0, "train_return", "episode return per robot (raw reward)"),
+                           (ax1, "train_final_ospa", "final OSPA (m), mean over robots")):
+        pts = [r for r in rows if r[key] != ""]
+        if pts:
+            x = [r["timesteps"] for r in pts]
+            y = [float(r[key]) for r in pts]
+            ax.plot(x, y, lw=0.6, alpha=0.35, color="C0")
+            ax.plot(x, _smooth(y, window), lw=1.8, color="C0",
+                    label=f"training episodes ({window}-rollout mean)")
+        ax.set_xlabel("agent-steps")
+        ax.set_ylabel(label)
     if evals:
         ax1.plot([r["timesteps"] for r in evals], [r["eval_final_ospa"] for r in evals], "o-",
-                 label="evaluation (deterministic)")
-    ax1.set_xlabel("agent-steps")
-    ax1.set_ylabel("final OSPA (m), mean over robots")
+                 color="C1", label="periodic evaluation (deterministic)")
+    ax0.set_title("training return")
     ax1.set_title("final OSPA")
-    ax1.legend()
+    for ax in (ax0, ax1):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
@@ -329,15 +347,20 @@ def train(args: Args) -> PPO:
             import tensorboard  # noqa: F401
         except ImportError as err:
             raise SystemExit("--tensorboard needs the tensorboard package "
-                             "(pip install -e '.[train]')") from err
+                             "(pip install tensorboard)") from err
         tb = str(out / "tb")
-    model = PPO(
-        "MlpPolicy", venv, learning_rate=args.learning_rate, n_steps=args.n_steps,
-        batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
-        gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ent_coef,
-        vf_coef=args.vf_coef, max_grad_norm=args.max_grad_norm, policy_kwargs=policy_kwargs,
-        tensorboard_log=tb, seed=args.seed, device="cpu", verbose=args.verbose,
-    )
+    hyper = dict(learning_rate=args.learning_rate, n_steps=args.n_steps,
+                 batch_size=args.batch_size, n_epochs=args.n_epochs, gamma=args.gamma,
+                 gae_lambda=args.gae_lambda, clip_range=args.clip_range, ent_coef=args.ent_coef,
+                 vf_coef=args.vf_coef, max_grad_norm=args.max_grad_norm, tensorboard_log=tb,
+                 seed=args.seed, device="cpu", verbose=args.verbose)
+    if args.init_from:  # continue training: saved weights and normalization, new hyper-parameters
+        init = Path(args.init_from)
+        venv = VecNormalize.load(str(init / VECNORM_FILE), venv.venv)
+        venv.training, venv.norm_reward = True, args.norm_reward
+        model = PPO.load(init / MODEL_FILE, env=venv, **hyper)  # _setup_model re-seeds
+    else:
+        model = PPO("MlpPolicy", venv, policy_kwargs=policy_kwargs, **hyper)
 
     curve = CurveCallback(args, eval_config, train_config, out)
     callbacks = [curve]
