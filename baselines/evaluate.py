@@ -153,8 +153,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
         args.steps = args.steps or 15
     config = HazardSearchConfig().replace(**overrides)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
-    for p in policies:  # fail early on a bad spec
-        make_policy(p)
+    for p in policies:  # fail early on a bad spec (a PPO model is loaded by the workers only)
+        if p.startswith("ppo:"):
+            if not Path(p.partition(":")[2]).is_dir():
+                raise ValueError(f"no PPO model directory {p.partition(':')[2]!r}")
+        else:
+            make_policy(p)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
