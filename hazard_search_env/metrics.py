@@ -25,6 +25,14 @@ def _points(name: str, x) -> np.ndarray:
     return as_float_array(name, arr, ndim=2, last=2)
 
 
+def _prepare(x, y, c, p) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Checked point sets, the smaller first, and checked ``c > 0``, ``p >= 1``."""
+    c = check_scalar("c", c, low=0.0, low_open=True)
+    p = check_scalar("p", p, low=1.0)
+    x, y = _points("x", x), _points("y", y)
+    return (y, x, c, p) if len(x) > len(y) else (x, y, c, p)
+
+
 def _assignment(x: np.ndarray, y: np.ndarray, c: float, p: float) -> float:
     """``min_pi sum_i min(c, d(x_i, y_pi(i)))^p`` over injections of the smaller set."""
     d = np.linalg.norm(x[:, None, :] - y[None, :, :], axis=-1)
@@ -43,11 +51,7 @@ def ospa(x, y, c: float = 10.0, p: float = 1.0) -> float:
 
     with ``d^(c) = min(c, d)``; 0 when both sets are empty and ``c`` when exactly one is.
     """
-    c = check_scalar("c", c, low=0.0, low_open=True)
-    p = check_scalar("p", p, low=1.0)
-    x, y = _points("x", x), _points("y", y)
-    if len(x) > len(y):
-        x, y = y, x
+    x, y, c, p = _prepare(x, y, c, p)
     n, m = len(x), len(y)
     if m == 0:
         return 0.0
@@ -67,11 +71,7 @@ def gospa(x, y, c: float = 10.0, p: float = 1.0) -> float:
 
     which equals localization error plus ``c^p / 2`` per missed or false target.
     """
-    c = check_scalar("c", c, low=0.0, low_open=True)
-    p = check_scalar("p", p, low=1.0)
-    x, y = _points("x", x), _points("y", y)
-    if len(x) > len(y):
-        x, y = y, x
+    x, y, c, p = _prepare(x, y, c, p)
     n, m = len(x), len(y)
     total = (_assignment(x, y, c, p) if n > 0 else 0.0) + 0.5 * c**p * (m - n)
     return float(total ** (1.0 / p))
