@@ -116,8 +116,8 @@ class MIGradientPolicy:
         g = information.approximate_gradient(
             self.method, 0, *args, mu, alpha, dmu, dalpha, adjacency=adj,
             p_fp=cfg.p_fp, p_f=cfg.p_f)
-        mi_here = information.mutual_information(*args, mu[:1], alpha[:1], p_fp=cfg.p_fp,
-                                                 p_f=cfg.p_f)
+        mi_here = information.single_robot_information(*args, mu[0], alpha[0], p_fp=cfg.p_fp,
+                                                       p_f=cfg.p_f)
         if self.method == "ff":
             self._record_cut(env, i, robots, mu > 0, adj)
         return g, mi_here

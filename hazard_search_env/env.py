@@ -298,9 +298,9 @@ class HazardSearchParallelEnv(ParallelEnv):
         e = self.estimators[i]
         q = self.world.positions[i] if q is None else np.asarray(q, dtype=np.float64)
         q = q.reshape(1, 2)
-        return float(information.mutual_information(
+        return information.single_robot_information(
             e.targets.sets, e.targets.probs, e.hazards.sets, e.hazards.probs,
-            e.mu(q), e.alpha(q), p_fp=self.config.p_fp, p_f=self.config.p_f))
+            e.mu(q)[0], e.alpha(q)[0], p_fp=self.config.p_fp, p_f=self.config.p_f)
 
     def known_robots(self, i: int) -> np.ndarray:
         """Indices of the other robots robot ``i`` knows of now (within ``R_c``)."""

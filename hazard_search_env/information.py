@@ -70,7 +70,9 @@ from math import comb
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.special import entr
 
+from . import rfs
 from ._validation import as_float_array, check_probability_array, check_scalar
 
 __all__ = [
@@ -86,6 +88,7 @@ __all__ = [
     "method_robots",
     "approximate_gradient",
     "control_step",
+    "single_robot_information",
 ]
 
 METHODS = ("full", "sn", "pw", "fi", "ff")
@@ -885,3 +888,43 @@ def control_step(q, gradient, *, k: float = 0.5, eps: float = 1e-6) -> np.ndarra
     eps = check_scalar("eps", eps, low=0.0, low_open=True)
     norm = np.linalg.norm(g, axis=-1, keepdims=True)
     return q + k * g / (norm + eps)
+
+
+def single_robot_information(
+    target_sets, target_probs, hazard_sets, hazard_probs, mu_i, alpha_i, *, p_fp, p_f
+) -> float:
+    """``I[X; z_i]`` of one robot's reading (eqs. 6, 15), without projecting the beliefs.
+
+    For one robot the hazards enter only through ``P(f_i = 0) = sum_W psi(W) (1 - p_f) b_i(W)``
+    and, with ``a_i(X) = prod_{j in X} (1 - mu_ij)``,
+
+    .. math::
+
+        P(z_i = 1 \\mid X) = P(f_i = 0) \\big(1 - (1 - p_{fp})\\, a_i(X)\\big), \\qquad
+        I[X; z_i] = h\\big(\\textstyle\\sum_X \\varphi(X) P(z_i = 1 \\mid X)\\big)
+                   - \\sum_X \\varphi(X)\\, h\\big(P(z_i = 1 \\mid X)\\big),
+
+    ``h`` the binary entropy.  Equal to :func:`mutual_information` for one robot (tested); it is
+    linear in the number of sets with no projection, so the env's reward and the controller's
+    critical-point test use it.  ``mu_i (m_T,)`` and ``alpha_i (m_H,)`` are robot ``i``'s rows.
+    """
+    mu_i = as_float_array("mu_i", mu_i, ndim=1)
+    alpha_i = as_float_array("alpha_i", alpha_i, ndim=1)
+    check_probability_array("mu_i", mu_i)
+    check_probability_array("alpha_i", alpha_i)
+    t_sets = _check_sets("target_sets", target_sets, mu_i.shape[0])
+    h_sets = _check_sets("hazard_sets", hazard_sets, alpha_i.shape[0])
+    phi = _check_probs("target_probs", target_probs, t_sets.shape[0])
+    psi = _check_probs("hazard_probs", hazard_probs, h_sets.shape[0])
+    p_fp = check_scalar("p_fp", p_fp, low=0.0, high=1.0)
+    p_f = check_scalar("p_f", p_f, low=0.0, high=1.0)
+    # pass the arrays as given so that a distribution's canonical .sets take rfs's fast path
+    ts = target_sets if isinstance(target_sets, np.ndarray) else t_sets
+    hs = hazard_sets if isinstance(hazard_sets, np.ndarray) else h_sets
+    survive = float(psi @ rfs.joint_survival_likelihood(hs, alpha_i[None], [0], p_f))
+    miss = rfs.joint_detection_likelihood(ts, mu_i[None], [0], p_fp)  # (1 - p_fp) a_i(X)
+    p1 = survive * (1.0 - miss)
+    pz = float(phi @ p1)
+    h_z = float(entr(pz) + entr(1.0 - pz))
+    h_z_given_x = float(phi @ (entr(p1) + entr(1.0 - p1)))
+    return max(h_z - h_z_given_x, 0.0)

@@ -737,6 +737,11 @@ class RFSDistribution:
         probs /= probs.sum()
         return cls._from_canonical(m, k, probs)
 
+    def __reduce__(self):
+        """Pickle ``probs`` only; unpickling re-attaches the shared canonical ``sets``, so a
+        restored distribution takes the same (fast) code paths, bit for bit."""
+        return (RFSDistribution._from_canonical, (self.n_cells, self.max_size, self.probs))
+
     def copy(self) -> RFSDistribution:
         """An exact, independent copy (``probs`` copied; the read-only ``sets`` are shared)."""
         return RFSDistribution._from_canonical(self.n_cells, self.max_size, self.probs.copy())

@@ -675,3 +675,22 @@ def test_bad_scalars_methods_and_graphs():
         info.control_step(np.zeros((2, 2)), np.zeros((3, 2)))
     with pytest.raises(ValueError, match="gradient"):
         info.control_step(np.zeros(2), [np.nan, 0.0])
+
+
+def test_single_robot_information_equals_the_general_mutual_information():
+    from hazard_search_env.rfs import RFSDistribution
+
+    rng = np.random.default_rng(5)
+    for k_t, k_h in ((1, 1), (2, 1), (3, 2)):
+        t = RFSDistribution.uniform_prior(7, k_t)
+        t.update(rng.random(t.n_sets) + 0.01)
+        h = RFSDistribution.uniform_prior(5, k_h)
+        h.update(rng.random(h.n_sets) + 0.01)
+        mu = rng.random(7) * (rng.random(7) < 0.6)
+        alpha = rng.random(5) * 0.5 * (rng.random(5) < 0.6)
+        args = (t.sets, t.probs, h.sets, h.probs)
+        fast = info.single_robot_information(*args, mu, alpha, p_fp=0.01, p_f=0.001)
+        ref = info.mutual_information(*args, mu[None], alpha[None], p_fp=0.01, p_f=0.001)
+        assert fast == pytest.approx(ref, rel=1e-10, abs=1e-14)
+    with pytest.raises(ValueError, match="mu_i"):
+        info.single_robot_information(*args, mu * np.nan, alpha, p_fp=0.01, p_f=0.001)

@@ -594,3 +594,16 @@ def test_marginal_map_picks_the_most_probable_cardinality_first():
     rows = zip(d2.sets, d2.probs, strict=True)
     best = max((p, tuple(r[r >= 0])) for r, p in rows if (r >= 0).sum() == n)
     np.testing.assert_array_equal(d2.marginal_map_set(), best[1])
+
+
+def test_pickle_round_trip_keeps_the_canonical_sets():
+    import pickle
+
+    d = RFSDistribution.uniform_prior(6, 2)
+    d.update(np.linspace(0.5, 1.0, d.n_sets))
+    e = pickle.loads(pickle.dumps(d))
+    assert e.sets is rfs.enumerate_sets(6, 2)  # the shared canonical array, not a copy
+    np.testing.assert_array_equal(e.probs, d.probs)
+    mu = np.array([[0.3, 0.0, 0.2, 0.0, 0.1, 0.0]])
+    np.testing.assert_array_equal(rfs.joint_detection_likelihood(e.sets, mu, [1], 0.01),
+                                  rfs.joint_detection_likelihood(d.sets, mu, [1], 0.01))
