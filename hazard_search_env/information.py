@@ -570,6 +570,13 @@ def _leave_one_out_scatter(fac: np.ndarray, sets: np.ndarray, coef: np.ndarray, 
 # ----------------------------------------------------------------------------------------------
 
 
+def _run(objective: str, *raw) -> tuple[float, np.ndarray | None]:
+    """Validate, project and evaluate ``objective`` ("mi" or "tc"); the gradient is computed
+    when ``dmu`` and ``dalpha`` (``raw[6:8]``) are given."""
+    args = _check_inputs(*raw)
+    return _evaluate(_build(*args), objective, want_grad=raw[6] is not None)
+
+
 def mutual_information(
     target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, *, p_fp, p_f
 ) -> float:
@@ -607,11 +614,8 @@ def mutual_information(
         On bad shapes, NaN/inf, probabilities outside ``[0, 1]``, labels out of range, a set
         repeating a label inside the footprint, or distributions not summing to 1.
     """
-    args = _check_inputs(
-        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, None, None, p_fp, p_f
-    )
-    value, _ = _evaluate(_build(*args), "mi", want_grad=False)
-    return value
+    return _run("mi", target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, None, None,
+                p_fp, p_f)[0]
 
 
 def mutual_information_and_gradient(
@@ -624,10 +628,8 @@ def mutual_information_and_gradient(
     ``dalpha (n, m_H, 2)`` are the gradients of ``mu[i, :]`` and ``alpha[i, :]`` with respect
     to ``q_i``.  Other arguments as in :func:`mutual_information`.
     """
-    args = _check_inputs(
-        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f
-    )
-    return _evaluate(_build(*args), "mi", want_grad=True)
+    return _run("mi", target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha,
+                p_fp, p_f)
 
 
 def mutual_information_gradient(
@@ -659,11 +661,8 @@ def measurement_information(
     For two robots this is ``I[z_1; z_2]``, the pairwise term of Hoffmann and Tomlin's PW
     approximation.  Arguments as in :func:`mutual_information`.
     """
-    args = _check_inputs(
-        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, None, None, p_fp, p_f
-    )
-    value, _ = _evaluate(_build(*args), "tc", want_grad=False)
-    return value
+    return _run("tc", target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, None, None,
+                p_fp, p_f)[0]
 
 
 def measurement_information_and_gradient(
@@ -674,10 +673,8 @@ def measurement_information_and_gradient(
     ``d/dq sum_Z P(Z) log(P(Z) / prod P(z_i)) = sum_Z dP(Z)/dq log(P(Z) / prod P(z_i))`` (the
     other terms are derivatives of sums of probabilities and vanish).
     """
-    args = _check_inputs(
-        target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f
-    )
-    return _evaluate(_build(*args), "tc", want_grad=True)
+    return _run("tc", target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha,
+                p_fp, p_f)
 
 
 # ----------------------------------------------------------------------------------------------
