@@ -639,18 +639,8 @@ def mutual_information_gradient(
 
     See :func:`mutual_information_and_gradient` (this returns its second output).
     """
-    return mutual_information_and_gradient(
-        target_sets,
-        target_probs,
-        hazard_sets,
-        hazard_probs,
-        mu,
-        alpha,
-        dmu,
-        dalpha,
-        p_fp=p_fp,
-        p_f=p_f,
-    )[1]
+    return _run("mi", target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha,
+                p_fp, p_f)[1]
 
 
 def measurement_information(
