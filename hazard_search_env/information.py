@@ -897,14 +897,10 @@ def single_robot_information(
     """
     mu_i = as_float_array("mu_i", mu_i, ndim=1)
     alpha_i = as_float_array("alpha_i", alpha_i, ndim=1)
-    check_probability_array("mu_i", mu_i)
-    check_probability_array("alpha_i", alpha_i)
-    t_sets = _check_sets("target_sets", target_sets, mu_i.shape[0])
-    h_sets = _check_sets("hazard_sets", hazard_sets, alpha_i.shape[0])
-    phi = _check_probs("target_probs", target_probs, t_sets.shape[0])
-    psi = _check_probs("hazard_probs", hazard_probs, h_sets.shape[0])
-    p_fp = check_scalar("p_fp", p_fp, low=0.0, high=1.0)
-    p_f = check_scalar("p_f", p_f, low=0.0, high=1.0)
+    t_sets, phi, h_sets, psi, mu, alpha, _, _, p_fp, p_f = _check_inputs(
+        target_sets, target_probs, hazard_sets, hazard_probs, mu_i[None], alpha_i[None],
+        None, None, p_fp, p_f)
+    mu_i, alpha_i = mu[0], alpha[0]
     # pass the arrays as given so that a distribution's canonical .sets take rfs's fast path
     ts = target_sets if isinstance(target_sets, np.ndarray) else t_sets
     hs = hazard_sets if isinstance(hazard_sets, np.ndarray) else h_sets
