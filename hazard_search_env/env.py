@@ -15,7 +15,7 @@ from .comms import Communication
 from .config import HazardSearchConfig
 from .estimator import Estimator, IncorporateResult
 from .metrics import gospa, ospa
-from .observation import ObservationLayout, pixel_bounds, spread_over_pixels
+from .observation import ObservationLayout, PixelGrid
 from .world import Measurement, World
 
 __all__ = ["HazardSearchParallelEnv"]
@@ -121,8 +121,8 @@ class HazardSearchParallelEnv(ParallelEnv):
             low=0.0, high=np.float32(config.max_targets + config.n_robots + 1),
             shape=(3 * n + 1 + n * 2 * int(np.prod(config.hazard_cells)),), dtype=np.float32,
         )
-        self._global_pixels = pixel_bounds(np.zeros(2), config.hazard_cell_size,
-                                           config.hazard_cells)
+        self._global_grid = PixelGrid((0.0, 0.0), tuple(config.hazard_cell_size),
+                                      tuple(config.hazard_cells))
         self._np_random, _ = seeding.np_random(None)
         self._fig = None
         self._viewer = None
@@ -300,7 +300,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         q = q.reshape(1, 2)
         return information.single_robot_information(
             e.targets.sets, e.targets.probs, e.hazards.sets, e.hazards.probs,
-            e.mu(q)[0], e.alpha(q)[0], p_fp=self.config.p_fp, p_f=self.config.p_f)
+            e.mu(q)[0], e.alpha(q)[0], p_fp=self.config.p_fp, p_f=self.config.p_f, check=False)
 
     def known_robots(self, i: int) -> np.ndarray:
         """Indices of the other robots robot ``i`` knows of now (within ``R_c``)."""
@@ -311,14 +311,14 @@ class HazardSearchParallelEnv(ParallelEnv):
         return np.flatnonzero(known)
 
     # ---- observations, state, infos -------------------------------------------------------------
-    def _belief_maps(self, e: Estimator, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        tgt = spread_over_pixels(e.tree.bounds, e.target_occupancy(), pixels)
-        haz = spread_over_pixels(e.hazard_grid.bounds, e.hazard_occupancy(), pixels)
+    def _belief_maps(self, e: Estimator, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
+        tgt = grid.spread(e.tree.bounds, e.target_occupancy())
+        haz = grid.spread(e.hazard_grid.bounds, e.hazard_occupancy())
         return tgt, haz
 
     def _global_maps(self, e: Estimator) -> tuple[np.ndarray, np.ndarray]:
         """Coarse maps on the hazard grid's cells (cached with the belief's summaries)."""
-        return e._cached("global_maps", lambda: self._belief_maps(e, self._global_pixels))
+        return e._cached("global_maps", lambda: self._belief_maps(e, self._global_grid))
 
     def _observe(self, i: int) -> np.ndarray:
         cfg = self.config
@@ -326,14 +326,11 @@ class HazardSearchParallelEnv(ParallelEnv):
         q = self.world.positions[i]
         e = self.estimators[i]
         out = np.zeros(lay.size, dtype=np.float32)
-        pix = lay.ego_pixel_bounds(q)
-        tgt, haz = self._belief_maps(e, pix)
+        grid = lay.ego_grid(q)
+        tgt, haz = self._belief_maps(e, grid)
         out[lay["ego_targets"].slice] = tgt
         out[lay["ego_hazards"].slice] = haz
-        cx = 0.5 * (pix[:, 0] + pix[:, 2])
-        cy = 0.5 * (pix[:, 1] + pix[:, 3])
-        outside = (cx < 0) | (cx > cfg.width) | (cy < 0) | (cy > cfg.height)
-        out[lay["ego_outside"].slice] = outside
+        out[lay["ego_outside"].slice] = grid.centres_outside(cfg.width, cfg.height)
         known = self.known_robots(i)
         if known.size:
             rel = (self.world.positions[known] - q + lay.ego_extent) / lay.resolution

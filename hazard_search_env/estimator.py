@@ -130,15 +130,13 @@ class Estimator:
         f = np.array([m.f for m in new], dtype=np.int64)
         c = self.config
         self._cache.clear()
-        self.hazards.update(
-            rfs.joint_survival_likelihood(self.hazards.sets, self.alpha(q), f, c.p_f)
-        )
+        # the model rows come from cell_average and the readings are 0/1: no re-validation
+        self.hazards.update(rfs.joint_survival_likelihood(
+            self.hazards.sets, self.alpha(q), f, c.p_f, check=False))
         working = f == 0
         if working.any():
-            self.targets.update(
-                rfs.joint_detection_likelihood(self.targets.sets, self.mu(q[working]),
-                                               z[working], c.p_fp)
-            )
+            self.targets.update(rfs.joint_detection_likelihood(
+                self.targets.sets, self.mu(q[working]), z[working], c.p_fp, check=False))
         h1 = self.entropy()
         splits = merges = 0
         if adapt:

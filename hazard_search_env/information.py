@@ -878,7 +878,8 @@ def control_step(q, gradient, *, k: float = 0.5, eps: float = 1e-6) -> np.ndarra
 
 
 def single_robot_information(
-    target_sets, target_probs, hazard_sets, hazard_probs, mu_i, alpha_i, *, p_fp, p_f
+    target_sets, target_probs, hazard_sets, hazard_probs, mu_i, alpha_i, *, p_fp, p_f,
+    check: bool = True,
 ) -> float:
     """``I[X; z_i]`` of one robot's reading (eqs. 6, 15), without projecting the beliefs.
 
@@ -894,18 +895,27 @@ def single_robot_information(
     ``h`` the binary entropy.  Equal to :func:`mutual_information` for one robot (tested); it is
     linear in the number of sets with no projection, so the env's reward and the controller's
     critical-point test use it.  ``mu_i (m_T,)`` and ``alpha_i (m_H,)`` are robot ``i``'s rows.
+    ``check=False`` skips validation, for callers passing a distribution's own sets and
+    probabilities with rows from :func:`~hazard_search_env.models.cell_average` (the result
+    is the same).
     """
-    mu_i = as_float_array("mu_i", mu_i, ndim=1)
-    alpha_i = as_float_array("alpha_i", alpha_i, ndim=1)
-    t_sets, phi, h_sets, psi, mu, alpha, _, _, p_fp, p_f = _check_inputs(
-        target_sets, target_probs, hazard_sets, hazard_probs, mu_i[None], alpha_i[None],
-        None, None, p_fp, p_f)
-    mu_i, alpha_i = mu[0], alpha[0]
-    # pass the arrays as given so that a distribution's canonical .sets take rfs's fast path
-    ts = target_sets if isinstance(target_sets, np.ndarray) else t_sets
-    hs = hazard_sets if isinstance(hazard_sets, np.ndarray) else h_sets
-    survive = float(psi @ rfs.joint_survival_likelihood(hs, alpha_i[None], [0], p_f))
-    miss = rfs.joint_detection_likelihood(ts, mu_i[None], [0], p_fp)  # (1 - p_fp) a_i(X)
+    if check:
+        mu_i = as_float_array("mu_i", mu_i, ndim=1)
+        alpha_i = as_float_array("alpha_i", alpha_i, ndim=1)
+        t_sets, phi, h_sets, psi, mu, alpha, _, _, p_fp, p_f = _check_inputs(
+            target_sets, target_probs, hazard_sets, hazard_probs, mu_i[None], alpha_i[None],
+            None, None, p_fp, p_f)
+        mu_i, alpha_i = mu[0], alpha[0]
+        # pass the arrays as given so that a distribution's canonical .sets take the fast path
+        ts = target_sets if isinstance(target_sets, np.ndarray) else t_sets
+        hs = hazard_sets if isinstance(hazard_sets, np.ndarray) else h_sets
+    else:
+        ts, hs = target_sets, hazard_sets
+        phi = target_probs / target_probs.sum()  # as _check_probs normalizes
+        psi = hazard_probs / hazard_probs.sum()
+    no = np.zeros(1, dtype=bool)
+    survive = float(psi @ rfs.joint_survival_likelihood(hs, alpha_i[None], no, p_f, check=False))
+    miss = rfs.joint_detection_likelihood(ts, mu_i[None], no, p_fp, check=False)  # (1-p_fp) a_i
     p1 = survive * (1.0 - miss)
     pz = float(phi @ p1)
     h_z = float(entr(pz) + entr(1.0 - pz))

@@ -27,6 +27,7 @@ Gathering in Hazardous Environments", IEEE CDC 2012, eqs. (7), (8) and Sec. VI.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -122,10 +123,37 @@ class CellSamples:
         """Number of cells ``m``."""
         return len(self.offsets) - 1
 
-    @property
+    @cached_property
     def counts(self) -> np.ndarray:
         """Number of sample points per cell, ``(m,)``."""
-        return np.diff(self.offsets)
+        return _readonly(np.diff(self.offsets))
+
+    @cached_property
+    def cell_of_point(self) -> np.ndarray:
+        """The cell of each sample point, ``(P,)``."""
+        return _readonly(np.repeat(np.arange(self.n_cells), self.counts))
+
+    @cached_property
+    def boxes(self) -> np.ndarray:
+        """Bounding box ``[x0, y0, x1, y1]`` of each cell's sample points, ``(m, 4)``."""
+        starts = self.offsets[:-1]
+        lo = np.minimum.reduceat(self.points, starts, axis=0)
+        hi = np.maximum.reduceat(self.points, starts, axis=0)
+        return _readonly(np.hstack([lo, hi]))
+
+    def near(self, q: np.ndarray, radius: float) -> np.ndarray:
+        """Cells with a sample point possibly within ``radius`` of some row of ``q (n, 2)``.
+
+        A superset of the cells where a model of that cut-off radius is nonzero: the test is on
+        the distance to each cell's bounding box, with a relative margin of 1e-9 against
+        rounding.
+        """
+        b = self.boxes
+        dx = np.maximum(np.maximum(b[None, :, 0] - q[:, None, 0], q[:, None, 0] - b[None, :, 2]),
+                        0.0)
+        dy = np.maximum(np.maximum(b[None, :, 1] - q[:, None, 1], q[:, None, 1] - b[None, :, 3]),
+                        0.0)
+        return np.any(dx * dx + dy * dy <= (radius * (1.0 + 1e-9)) ** 2, axis=0)
 
 
 def lattice_samples(bounds, spacing: float) -> CellSamples:
@@ -161,9 +189,22 @@ def cell_average(model: TruncatedGaussian, q, samples: CellSamples) -> np.ndarra
     """Cell-averaged probabilities ``(n, m)``: ``mu`` (eq. 8) or ``alpha`` (eq. 7).
 
     ``out[i, j] = (1 / m_j) sum_k g(q_i, e_jk)`` over the sample points ``e_jk`` of cell ``j``.
+    Only the cells within the model's radius of some ``q_i`` are evaluated (the others are
+    exactly 0); their values are bit-identical to evaluating every cell.
     """
-    g = model(q, samples.points)
-    return np.add.reduceat(g, samples.offsets[:-1], axis=1) / samples.counts
+    q = as_float_array("q", q, ndim=2, last=2)
+    near = samples.near(q, model.radius)
+    out = np.zeros((q.shape[0], samples.n_cells))
+    if not near.any():
+        return out
+    cells = np.flatnonzero(near)
+    mask = near[samples.cell_of_point]
+    counts = samples.counts[cells]
+    starts = np.zeros(len(cells), dtype=np.intp)
+    np.cumsum(counts[:-1], out=starts[1:])
+    g = model(q, samples.points[mask])
+    out[:, cells] = np.add.reduceat(g, starts, axis=1) / counts
+    return out
 
 
 def cell_average_and_gradient(
@@ -176,6 +217,11 @@ def cell_average_and_gradient(
     avg = np.add.reduceat(g, starts, axis=1) / counts
     davg = np.add.reduceat(dg, starts, axis=1) / counts[None, :, None]
     return avg, davg
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 def footprint_mask(values: np.ndarray) -> np.ndarray:

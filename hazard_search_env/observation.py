@@ -7,13 +7,14 @@ gets ``sum_j phi(j in X) |leaf_j ∩ pixel| / |leaf_j|``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .config import HazardSearchConfig
 
-__all__ = ["Channel", "ObservationLayout", "spread_over_pixels", "pixel_bounds"]
+__all__ = ["Channel", "ObservationLayout", "PixelGrid", "spread_over_pixels", "pixel_bounds"]
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class Channel:
 
     @property
     def size(self) -> int:
-        return int(np.prod(self.shape))
+        return math.prod(self.shape)
 
     @property
     def slice(self) -> slice:
@@ -88,10 +89,62 @@ class ObservationLayout:
         lead = obs.shape[:-1]
         return {n: obs[..., c.slice].reshape(lead + c.shape) for n, c in self.channels.items()}
 
+    def ego_grid(self, q: np.ndarray) -> PixelGrid:
+        """The egocentric pixel grid around ``q`` (``P x P`` pixels over ``q +- R``)."""
+        lo = np.asarray(q, dtype=np.float64) - self.ego_extent
+        return PixelGrid((float(lo[0]), float(lo[1])), (self.resolution, self.resolution),
+                         (self.ego_pixels, self.ego_pixels))
+
     def ego_pixel_bounds(self, q: np.ndarray) -> np.ndarray:
         """``(P * P, 4)`` bounds of the egocentric pixels around ``q``, ``[ix, iy]`` order."""
-        lo = np.asarray(q, dtype=np.float64) - self.ego_extent
-        return pixel_bounds(lo, self.resolution, (self.ego_pixels, self.ego_pixels))
+        return self.ego_grid(q).bounds()
+
+
+@dataclass(frozen=True)
+class PixelGrid:
+    """A regular ``nx x ny`` pixel grid from ``origin`` with pixel sides ``size``.
+
+    Pixels are flattened in ``[ix, iy]`` (C) order, as :func:`pixel_bounds` orders them.
+    """
+
+    origin: tuple[float, float]
+    size: tuple[float, float]
+    shape: tuple[int, int]
+
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Pixel column edges ``x0, x1 (nx,)`` and row edges ``y0, y1 (ny,)``."""
+        x0 = self.origin[0] + np.arange(self.shape[0]) * self.size[0]
+        y0 = self.origin[1] + np.arange(self.shape[1]) * self.size[1]
+        return x0, x0 + self.size[0], y0, y0 + self.size[1]
+
+    def bounds(self) -> np.ndarray:
+        """``(nx * ny, 4)`` pixel bounds, equal to :func:`pixel_bounds` of the same grid."""
+        return pixel_bounds(np.asarray(self.origin), self.size, self.shape)
+
+    def centres_outside(self, width: float, height: float) -> np.ndarray:
+        """``(nx * ny,)`` bool: pixel centre outside ``[0, width] x [0, height]``."""
+        x0, x1, y0, y1 = self.edges()
+        cx = 0.5 * (x0 + x1)
+        cy = 0.5 * (y0 + y1)
+        out_x = (cx < 0) | (cx > width)
+        out_y = (cy < 0) | (cy > height)
+        return (out_x[:, None] | out_y[None, :]).ravel()
+
+    def spread(self, leaf_bounds: np.ndarray, occupancy: np.ndarray) -> np.ndarray:
+        """:func:`spread_over_pixels` on this grid, bit for bit, at the cost of ``nx + ny`` rows.
+
+        The overlap of pixel ``(ix, iy)`` with a leaf is the product of the overlaps of column
+        ``ix`` and row ``iy``, so the ``(nx * ny, m)`` overlap matrix is one outer product.
+        """
+        lb = leaf_bounds
+        x0, x1, y0, y1 = self.edges()
+        ox = np.clip(np.minimum(x1[:, None], lb[None, :, 2])
+                     - np.maximum(x0[:, None], lb[None, :, 0]), 0.0, None)
+        oy = np.clip(np.minimum(y1[:, None], lb[None, :, 3])
+                     - np.maximum(y0[:, None], lb[None, :, 1]), 0.0, None)
+        overlap = (ox[:, None, :] * oy[None, :, :]).reshape(-1, lb.shape[0])
+        area = (lb[:, 2] - lb[:, 0]) * (lb[:, 3] - lb[:, 1])
+        return overlap @ (np.asarray(occupancy) / area)
 
 
 def pixel_bounds(origin: np.ndarray, size, shape: tuple[int, int]) -> np.ndarray:

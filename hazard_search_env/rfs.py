@@ -102,6 +102,7 @@ class _Enumeration:
     offsets: np.ndarray
     sizes: np.ndarray
     plan: tuple
+    columns: np.ndarray  # sets.T, contiguous: the label columns that :func:`_log_sums` gathers
 
 
 # Enumerations are cached: a strong LRU bounded in bytes, plus weak maps that keep one array per
@@ -145,7 +146,9 @@ def _enumeration(m: int, k: int) -> _Enumeration:
     sizes = np.repeat(np.arange(k + 1, dtype=np.intp), sizes_count)
     for arr in (sets, sizes, offsets):
         arr.setflags(write=False)
-    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan))
+    columns = np.ascontiguousarray(sets.T)
+    columns.setflags(write=False)
+    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan), columns)
     _ALIVE_BY_KEY[key] = entry
     _ALIVE_BY_ID[id(sets)] = entry
     _remember(entry)
@@ -307,22 +310,40 @@ def _remap_index(
 # ---------------------------------------------------------------------------------------------
 
 
+# One slice addition of the plan costs about as much as gathering this many table entries
+# (measured on numpy 2.x: at m = 64, k = 2 the gather takes 15 us, the plan 113 us; at
+# m = 22, k = 4 both take about 85 us).
+_GATHER_PER_PLAN_STEP = 200
+
+
 def _log_sums(sets: np.ndarray, tables: np.ndarray, init: np.ndarray | None = None) -> np.ndarray:
     """``out[c, r] = init[c] + sum_{j in sets[r]} tables[c, j]``, shape ``(C, S)``.
 
     On a canonical (cached) ``sets`` array the sums follow the recursive structure of the
     enumeration (``_Enumeration.plan``): about ``m k`` contiguous slice additions that touch every
-    output once, with no gather.  On any other array a padded table is gathered.
+    output once, with no gather.  That costs one numpy call per slice, so where the gather is
+    cheaper (few sets, e.g. the 8 x 8 hazard grid at ``k = 2``) the label columns are gathered
+    instead, last label first: the plan adds ``tables[c, a_0]`` last, so both give the same bits.
+    On any other array a padded table is gathered.
     """
     n_col, m = tables.shape
     init = np.zeros(n_col) if init is None else init
     entry = _canonical_of(sets)
     out = np.empty((n_col, sets.shape[0]), dtype=np.float64)
     if entry is not None and entry.m == m:
-        out[:, 0] = init
-        cols = np.ascontiguousarray(tables.T)[:, :, None]  # (m, C, 1)
-        for a, s_lo, s_hi, d_lo, d_hi in entry.plan:
-            np.add(out[:, s_lo:s_hi], cols[a], out=out[:, d_lo:d_hi])
+        if sets.size * n_col > _GATHER_PER_PLAN_STEP * len(entry.plan):
+            out[:, 0] = init
+            cols = np.ascontiguousarray(tables.T)[:, :, None]  # (m, C, 1)
+            for a, s_lo, s_hi, d_lo, d_hi in entry.plan:
+                np.add(out[:, s_lo:s_hi], cols[a], out=out[:, d_lo:d_hi])
+            return out
+        padded = np.zeros(m + 1, dtype=np.float64)
+        for c in range(n_col):
+            padded[:m] = tables[c]
+            row = out[c]
+            row.fill(init[c])
+            for col in entry.columns[::-1]:
+                row += padded.take(col)  # label -1 takes the padding 0.0
         return out
     if sets.size and (sets.min() < -1 or sets.max() >= m):
         raise ValueError(
@@ -370,8 +391,9 @@ def _joint_log_terms(sets, probs, outcomes, p_other, names):
     :func:`_log_sums` propagates them at no extra cost.
     """
     sets_name, probs_name, _ = names
-    arr = _as_sets(sets_name, sets)
-    entry = _canonical_of(arr)
+    entry = _canonical_of(sets) if isinstance(sets, np.ndarray) else None
+    arr = sets if entry is not None else _as_sets(sets_name, sets)
+    entry = entry or _canonical_of(arr)
     if entry is not None and entry.m != probs.shape[1]:
         raise ValueError(
             f"{probs_name} has {probs.shape[1]} cells (columns) but {sets_name} enumerates "
@@ -423,7 +445,10 @@ def _combine(log_zero, ones, n_rows, log):
         return out
 
 
-def _prep_joint(probs, outcome, p_other, mask, names):
+def _prep_joint(probs, outcome, p_other, mask, names, check=True):
+    if not check:
+        o = np.asarray(outcome) == 1
+        return np.asarray(probs), o, float(p_other), np.ones(o.shape[0], dtype=bool)
     probs_name, outcome_name, p_name, mask_name = names
     p = as_float_array(probs_name, probs, ndim=2)
     check_probability_array(probs_name, p)
@@ -435,7 +460,7 @@ def _prep_joint(probs, outcome, p_other, mask, names):
 
 
 def joint_detection_likelihood(
-    sets, mu, z, p_fp: float, alive=None, *, log: bool = False
+    sets, mu, z, p_fp: float, alive=None, *, log: bool = False, check: bool = True
 ) -> np.ndarray:
     """Likelihood of the readings of many robots, ``prod_i P(z_i | f_i, X)``, eqs. (3), (5).
 
@@ -467,6 +492,10 @@ def joint_detection_likelihood(
         Return the natural log of the likelihood (``-inf`` where it is 0).  Use it (with
         :meth:`RFSDistribution.update_log`) when very many readings are combined: the linear
         value can underflow to 0, the log cannot.
+    check : bool
+        Validate the arguments (default).  Internal callers whose ``mu`` comes from
+        :func:`~hazard_search_env.models.cell_average`, with ``alive`` unset (all alive), skip
+        it; the result is the same.
 
     Returns
     -------
@@ -474,7 +503,13 @@ def joint_detection_likelihood(
         ``(S,)`` likelihood (or log-likelihood).  All non-detections are summed in log space
         into one table, each detection is ``-expm1(log1p(-p_fp) + sum_j log1p(-mu_ij))``.
     """
-    mu_a, z_a, pfp, alive_a = _prep_joint(mu, z, p_fp, alive, ("mu", "z", "p_fp", "alive"))
+    if not check and alive is not None:
+        raise ValueError("check=False requires alive=None (every robot alive)")
+    mu_a, z_a, pfp, alive_a = _prep_joint(mu, z, p_fp, alive, ("mu", "z", "p_fp", "alive"),
+                                          check)
+    if alive is None:
+        log_zero, ones, n_rows = _joint_log_terms(sets, mu_a, z_a, pfp, ("sets", "mu", "z"))
+        return _combine(log_zero, ones, n_rows, log)
     if np.any(z_a & ~alive_a):
         raise ValueError("z must be 0 for failed robots (alive=False): P(z=1 | f=1) = 0")
     mu_a = mu_a[alive_a]
@@ -483,7 +518,9 @@ def joint_detection_likelihood(
     return _combine(log_zero, ones, n_rows, log)
 
 
-def joint_survival_likelihood(sets, alpha, f, p_f: float, *, log: bool = False) -> np.ndarray:
+def joint_survival_likelihood(
+    sets, alpha, f, p_f: float, *, log: bool = False, check: bool = True
+) -> np.ndarray:
     """Likelihood of many robots' failure statuses, ``prod_i P(f_i | H)``, eqs. (2), (4).
 
     .. math::
@@ -503,13 +540,15 @@ def joint_survival_likelihood(sets, alpha, f, p_f: float, *, log: bool = False) 
         Probability of failure from other causes, in ``[0, 1]``.
     log : bool
         Return the log-likelihood (see :func:`joint_detection_likelihood`).
+    check : bool
+        Validate the arguments (default); internal callers with checked arrays skip it.
 
     Returns
     -------
     numpy.ndarray
         ``(S,)`` likelihood (or log-likelihood).
     """
-    a, f_a, pf, _ = _prep_joint(alpha, f, p_f, None, ("alpha", "f", "p_f", "alive"))
+    a, f_a, pf, _ = _prep_joint(alpha, f, p_f, None, ("alpha", "f", "p_f", "alive"), check)
     log_zero, ones, n_rows = _joint_log_terms(sets, a, f_a, pf, ("sets", "alpha", "f"))
     return _combine(log_zero, ones, n_rows, log)
 

@@ -8,6 +8,8 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pettingzoo.test import (
     api_test,
     max_cycles_test,
@@ -127,6 +129,26 @@ def test_observation_layout_is_named_and_consistent():
     # observations are fresh arrays
     obs["robot_0"][:] = -5
     assert env.observation_space("robot_0").contains(env._observe(0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-8.0, 18.0), st.floats(-8.0, 18.0), st.integers(0, 3))
+def test_separable_pixel_grid_equals_the_general_raster_bit_for_bit(x, y, n_split):
+    from hazard_search_env.observation import PixelGrid, pixel_bounds, spread_over_pixels
+    from hazard_search_env.quadtree import Quadtree
+
+    tree = Quadtree(10.0, 10.0, (4, 4), min_leaf_size=1.25, max_leaves=48, sample_spacing=0.75)
+    for j in range(n_split):
+        tree.split(j * 3)
+    occ = np.random.default_rng(n_split).random(tree.n_leaves)
+    grid = PixelGrid((x, y), (1.0, 1.0), (12, 12))
+    pix = pixel_bounds(np.array([x, y]), 1.0, (12, 12))
+    np.testing.assert_array_equal(grid.bounds(), pix)
+    np.testing.assert_array_equal(grid.spread(tree.bounds, occ),
+                                  spread_over_pixels(tree.bounds, occ, pix))
+    cx, cy = 0.5 * (pix[:, 0] + pix[:, 2]), 0.5 * (pix[:, 1] + pix[:, 3])
+    np.testing.assert_array_equal(grid.centres_outside(10.0, 10.0),
+                                  (cx < 0) | (cx > 10) | (cy < 0) | (cy > 10))
 
 
 def test_failed_robot_is_replaced_at_base_with_a_copy_of_the_base_belief():

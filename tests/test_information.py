@@ -692,5 +692,8 @@ def test_single_robot_information_equals_the_general_mutual_information():
         fast = info.single_robot_information(*args, mu, alpha, p_fp=0.01, p_f=0.001)
         ref = info.mutual_information(*args, mu[None], alpha[None], p_fp=0.01, p_f=0.001)
         assert fast == pytest.approx(ref, rel=1e-10, abs=1e-14)
+        unchecked = info.single_robot_information(*args, mu, alpha, p_fp=0.01, p_f=0.001,
+                                                  check=False)
+        assert unchecked == fast  # bit for bit: the env's reward path
     with pytest.raises(ValueError, match="mu_i"):
         info.single_robot_information(*args, mu * np.nan, alpha, p_fp=0.01, p_f=0.001)

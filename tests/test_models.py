@@ -50,6 +50,23 @@ def test_cell_average_equals_loop():
             assert mu[i, j] == pytest.approx(np.mean(vals), rel=1e-13)
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(-3.0, 23.0), st.floats(-3.0, 23.0)), min_size=1, max_size=5),
+    st.sampled_from([G_S, G_H]),
+)
+def test_cell_average_restricted_to_near_cells_is_bit_identical(qs, model):
+    """Only cells within the radius are evaluated; the others must be exactly 0 and the rest
+    equal, bit for bit, to averaging the model over every sample point."""
+    edges = np.arange(0, 20, 2.5)
+    bounds = [[x, y, x + 2.5, y + 2.5] for x in edges for y in edges]
+    s = lattice_samples(bounds, 0.75)
+    q = np.array(qs, dtype=np.float64)
+    full = np.add.reduceat(model(q, s.points), s.offsets[:-1], axis=1) / s.counts
+    np.testing.assert_array_equal(cell_average(model, q, s), full)
+    assert not np.any(full[:, ~s.near(q, model.radius)])
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     st.floats(0.5, 9.5), st.floats(0.5, 9.5), st.sampled_from([(0.05, 2.0, 6.0), (0.1, 1.5, 2.0)])

@@ -607,3 +607,34 @@ def test_pickle_round_trip_keeps_the_canonical_sets():
     mu = np.array([[0.3, 0.0, 0.2, 0.0, 0.1, 0.0]])
     np.testing.assert_array_equal(rfs.joint_detection_likelihood(e.sets, mu, [1], 0.01),
                                   rfs.joint_detection_likelihood(d.sets, mu, [1], 0.01))
+
+
+@pytest.mark.parametrize("m, k", [(16, 4), (22, 4), (64, 2), (9, 3)])
+@pytest.mark.parametrize("n_col", [1, 3])
+def test_log_sums_plan_and_gather_paths_agree_bit_for_bit(monkeypatch, m, k, n_col):
+    """The canonical set sums take the slice plan or a column gather depending on size; both
+    must give the same bits, and equal the brute-force sum within rounding."""
+    sets = rfs.enumerate_sets(m, k)
+    rng = np.random.default_rng(m * 10 + k)
+    tables = np.log1p(-rng.uniform(0.0, 0.9, (n_col, m)))
+    tables[:, rng.integers(0, m)] = 0.0  # cells outside a footprint contribute exactly 0
+    init = rng.uniform(-0.1, 0.0, n_col)
+    monkeypatch.setattr(rfs, "_GATHER_PER_PLAN_STEP", 0)  # always the plan
+    plan = rfs._log_sums(sets, tables, init)
+    monkeypatch.setattr(rfs, "_GATHER_PER_PLAN_STEP", 10**12)  # always the gather
+    gather = rfs._log_sums(sets, tables, init)
+    np.testing.assert_array_equal(plan, gather)
+    padded = np.concatenate([tables, np.zeros((n_col, 1))], axis=1)
+    brute = init[:, None] + padded[:, sets].sum(axis=2)
+    np.testing.assert_allclose(plan, brute, rtol=1e-13, atol=1e-13)
+
+
+def test_unchecked_likelihoods_equal_checked():
+    d = RFSDistribution.uniform_prior(7, 3)
+    rng = np.random.default_rng(3)
+    mu = rng.uniform(0.0, 0.9, (3, 7))
+    z = np.array([0, 1, 0])
+    for fn, p in ((rfs.joint_detection_likelihood, 0.05), (rfs.joint_survival_likelihood, 0.01)):
+        np.testing.assert_array_equal(fn(d.sets, mu, z, p, check=False), fn(d.sets, mu, z, p))
+    with pytest.raises(ValueError, match="alive"):
+        rfs.joint_detection_likelihood(d.sets, mu, z, 0.05, alive=[1, 1, 0], check=False)
