@@ -13,7 +13,7 @@ from pettingzoo import ParallelEnv
 from . import information
 from .comms import Communication
 from .config import HazardSearchConfig
-from .estimator import Estimator, IncorporateResult
+from .estimator import CellAverageMemo, Estimator, IncorporateResult
 from .metrics import gospa, ospa
 from .observation import ObservationLayout, PixelGrid
 from .world import Measurement, World
@@ -158,13 +158,14 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.world = World(cfg, self._np_random, targets=options.get("targets"),
                            hazards=options.get("hazards"), robots=options.get("robots"))
         self.comms = Communication(cfg.n_robots, cfg.comm_radius)
+        memo = CellAverageMemo()  # one for every belief: a measurement's rows are computed once
         if cfg.shared_belief:
-            team = Estimator(cfg)
+            team = Estimator(cfg, memo)
             self.base_estimator = team
             self.estimators = [team] * cfg.n_robots
         else:
-            self.base_estimator = Estimator(cfg)
-            self.estimators = [Estimator(cfg) for _ in range(cfg.n_robots)]
+            self.base_estimator = Estimator(cfg, memo)
+            self.estimators = [Estimator(cfg, memo) for _ in range(cfg.n_robots)]
         self.agents = list(self.possible_agents)
         self.t = 0
         self.birth = np.zeros(cfg.n_robots, dtype=np.int64)

@@ -19,12 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import rfs
+from ._validation import as_float_array
 from .config import HazardSearchConfig
 from .models import cell_average, cell_average_and_gradient
 from .quadtree import Quadtree, cells_to_refine
 from .world import Measurement
 
-__all__ = ["Estimator", "IncorporateResult"]
+__all__ = ["CellAverageMemo", "Estimator", "IncorporateResult"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,43 @@ class IncorporateResult:
     merges: int
 
 
+class CellAverageMemo:
+    """Cell averages (eqs. 7-8) remembered per query point and grid structure.
+
+    A measurement's ``mu`` and ``alpha`` rows are needed by the reward, by the robot's own
+    update and by every belief the measurement reaches; beliefs that share a grid structure
+    (always the hazard grid, usually the target tree) share the rows.  A row depends only on the
+    model, the grid's :attr:`Quadtree.structure` and the point, and :func:`cell_average` computes
+    each row independently of the others, so a remembered row is the recomputed one bit for bit.
+    The oldest rows are dropped beyond ``max_rows``; pickling drops them all.
+    """
+
+    def __init__(self, max_rows: int = 4096) -> None:
+        self.max_rows = int(max_rows)
+        self._rows: dict[tuple, np.ndarray] = {}
+
+    def __call__(self, model, q: np.ndarray, tree: Quadtree) -> np.ndarray:
+        """``cell_average(model, q, tree.samples)``, ``(n, m)``, a fresh array."""
+        struct = tree.structure
+        keys = [(model, struct, row.tobytes()) for row in q]
+        rows = [self._rows.get(k) for k in keys]
+        missing = [i for i, r in enumerate(rows) if r is None]
+        if missing:
+            new = cell_average(model, q[missing], tree.samples)
+            for i, row in zip(missing, new, strict=True):
+                row.flags.writeable = False
+                rows[i] = row
+                self._rows[keys[i]] = row
+            while len(self._rows) > self.max_rows:
+                del self._rows[next(iter(self._rows))]
+        if not rows:
+            return np.zeros((0, tree.n_leaves))
+        return np.stack(rows)
+
+    def __getstate__(self) -> dict:
+        return {"max_rows": self.max_rows, "_rows": {}}
+
+
 class Estimator:
     """A robot's (or the base station's, or the team's) belief about targets and hazards.
 
@@ -52,6 +90,9 @@ class Estimator:
     ----------
     config : HazardSearchConfig
         Grid, model and filter parameters.
+    memo : CellAverageMemo, optional
+        Where ``mu`` and ``alpha`` rows are remembered; the env gives all its beliefs one, so
+        a row is computed once per step however many beliefs use it.  Default: a new one.
 
     Attributes
     ----------
@@ -67,7 +108,7 @@ class Estimator:
         Everything incorporated, in the order it arrived.
     """
 
-    def __init__(self, config: HazardSearchConfig) -> None:
+    def __init__(self, config: HazardSearchConfig, memo: CellAverageMemo | None = None) -> None:
         c = config
         self.config = c
         self.tree = Quadtree(c.width, c.height, c.root_cells, c.min_leaf_size, c.max_leaves,
@@ -84,6 +125,7 @@ class Estimator:
         self._sensor = c.sensor_model
         self._failure = c.failure_model
         self._cache: dict[str, object] = {}
+        self._memo = CellAverageMemo() if memo is None else memo
 
     def _cached(self, name: str, fn):
         """Summaries are cached until the next change of either distribution."""
@@ -94,11 +136,11 @@ class Estimator:
     # ---- cell-averaged models on this belief's grids (eqs. 7-8) ---------------------------
     def mu(self, q) -> np.ndarray:
         """``mu (n, m_T)`` on the current target leaves (eq. 8)."""
-        return cell_average(self._sensor, q, self.tree.samples)
+        return self._memo(self._sensor, _points(q), self.tree)
 
     def alpha(self, q) -> np.ndarray:
         """``alpha (n, m_H)`` on the hazard grid (eq. 7)."""
-        return cell_average(self._failure, q, self.hazard_grid.samples)
+        return self._memo(self._failure, _points(q), self.hazard_grid)
 
     def mu_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
         """``mu (n, m_T)`` and ``dmu (n, m_T, 2)``."""
@@ -218,6 +260,10 @@ class Estimator:
         new.keys = set(self.keys)
         new._cache = dict(self._cache)  # cached arrays are read-only
         return new
+
+
+def _points(q) -> np.ndarray:
+    return as_float_array("q", q, ndim=2, last=2)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

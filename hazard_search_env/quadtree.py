@@ -66,6 +66,7 @@ class Quadtree:
         self._sample_cache: dict[LeafKey, np.ndarray] = {}
         self._samples: CellSamples | None = None
         self._bounds: np.ndarray | None = None
+        self._structure: tuple | None = None
 
     # ---- geometry ---------------------------------------------------------------------------
     @property
@@ -115,6 +116,15 @@ class Quadtree:
     def depths(self) -> np.ndarray:
         """``(m,)`` depth of every leaf below the root grid."""
         return np.array([k[0] for k in self.leaves], dtype=np.intp)
+
+    @property
+    def structure(self) -> tuple:
+        """A hashable key of the geometry and leaf order: two trees with equal keys have equal
+        bounds and sample points, label for label (cached between changes)."""
+        if self._structure is None:
+            self._structure = (self.width, self.height, self.root_cells, self.sample_spacing,
+                               tuple(self.leaves))
+        return self._structure
 
     @property
     def samples(self) -> CellSamples:
@@ -169,6 +179,7 @@ class Quadtree:
         self.leaves.extend(kids)
         self._samples = None
         self._bounds = None
+        self._structure = None
         return list(range(self.n_leaves - 4, self.n_leaves))
 
     def sibling_groups(self) -> list[list[int]]:
@@ -202,6 +213,7 @@ class Quadtree:
         self.leaves.append(parents.pop())
         self._samples = None
         self._bounds = None
+        self._structure = None
         return self.n_leaves - 1
 
     def copy(self) -> Quadtree:

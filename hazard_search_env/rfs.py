@@ -103,6 +103,12 @@ class _Enumeration:
     sizes: np.ndarray
     plan: tuple
     columns: np.ndarray  # sets.T, contiguous: the label columns that :func:`_log_sums` gathers
+    flat_labels: np.ndarray  # sets.ravel() + 1: the bins of :meth:`RFSDistribution.occupancy`
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the arrays (what the cache budget counts)."""
+        return sum(a.nbytes for a in (self.sets, self.sizes, self.columns, self.flat_labels))
 
 
 # Enumerations are cached: a strong LRU bounded in bytes, plus weak maps that keep one array per
@@ -147,8 +153,10 @@ def _enumeration(m: int, k: int) -> _Enumeration:
     for arr in (sets, sizes, offsets):
         arr.setflags(write=False)
     columns = np.ascontiguousarray(sets.T)
-    columns.setflags(write=False)
-    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan), columns)
+    flat_labels = sets.ravel() + 1
+    for arr in (columns, flat_labels):
+        arr.setflags(write=False)
+    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan), columns, flat_labels)
     _ALIVE_BY_KEY[key] = entry
     _ALIVE_BY_ID[id(sets)] = entry
     _remember(entry)
@@ -159,10 +167,10 @@ def _remember(entry: _Enumeration) -> None:
     """Put ``entry`` in the LRU cache and evict the oldest entries beyond the byte budget."""
     _CACHE[(entry.m, entry.k)] = entry
     _CACHE.move_to_end((entry.m, entry.k))
-    total = sum(e.sets.nbytes + e.sizes.nbytes for e in _CACHE.values())
+    total = sum(e.nbytes for e in _CACHE.values())
     while total > _CACHE_MAX_BYTES and len(_CACHE) > 1:
         _, old = _CACHE.popitem(last=False)
-        total -= old.sets.nbytes + old.sizes.nbytes
+        total -= old.nbytes
 
 
 def _canonical_of(sets: np.ndarray) -> _Enumeration | None:
@@ -994,8 +1002,10 @@ class RFSDistribution:
         k = self.max_size
         if k == 0 or self.n_cells == 0:
             return np.zeros(self.n_cells)
-        w = np.broadcast_to(self.probs[:, None], self.sets.shape).ravel()
-        occ = np.bincount(self.sets.ravel() + 1, weights=w, minlength=self.n_cells + 1)
+        w = np.repeat(self.probs, k)  # each set's probability once per label slot
+        entry = _canonical_of(self.sets)
+        labels = entry.flat_labels if entry is not None else self.sets.ravel() + 1
+        occ = np.bincount(labels, weights=w, minlength=self.n_cells + 1)
         return occ[1:]
 
     def cardinality(self) -> np.ndarray:

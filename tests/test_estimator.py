@@ -99,3 +99,27 @@ def test_sitting_on_a_target_refines_the_grid_there(rule):
     assert peak > cfg.tau_o
     if rule == "conserving":  # the conserving split keeps the evidence: it stays above
         assert e.targets.occupancy()[lab] > 0.9
+
+
+def test_cell_average_memo_rows_equal_recomputed_rows_and_are_shared():
+    import pickle
+
+    from hazard_search_env.estimator import CellAverageMemo
+    from hazard_search_env.models import cell_average
+
+    memo = CellAverageMemo(max_rows=6)
+    a, b = Estimator(CFG, memo), Estimator(CFG, memo)
+    b.incorporate(readings(3), adapt=False)
+    b.tree.split(0)  # b's tree now differs from a's: its rows must not be reused for a
+    q = np.array([[3.0, 4.0], [10.0, 10.0], [19.5, 0.2]])
+    for e in (a, b, a, b):
+        np.testing.assert_array_equal(e.mu(q), cell_average(CFG.sensor_model, q, e.tree.samples))
+        np.testing.assert_array_equal(
+            e.alpha(q[::-1]), cell_average(CFG.failure_model, q[::-1], e.hazard_grid.samples))
+    assert len(memo._rows) <= 6  # the oldest rows were dropped
+    out = a.mu(q[:1])
+    out[:] = -1.0  # callers get fresh arrays
+    assert a.mu(q[:1]).min() >= 0.0
+    assert pickle.loads(pickle.dumps(memo))._rows == {}
+    with pytest.raises(ValueError, match="q"):
+        a.mu(np.array([[np.nan, 1.0]]))
