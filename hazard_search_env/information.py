@@ -429,6 +429,23 @@ def _target_backward(gbar: np.ndarray, stored, s0: np.ndarray):
     return s0_bar, gbar.sum(axis=1)
 
 
+def _set_products(sets: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``prod_{j in V} values[j]`` for every row ``V`` of ``sets`` (``-1`` pads), ``(S,)``."""
+    padded = np.append(values, 1.0)
+    return np.prod(padded[sets], axis=1)
+
+
+def _binary_entropy(p: np.ndarray) -> np.ndarray:
+    """``h(p) = -p log p - (1 - p) log(1 - p)`` in nats, with ``0 log 0 = 0``.
+
+    The same values as ``entr(p) + entr(1 - p)`` (scipy), at about a third of the cost.
+    """
+    q = 1.0 - p
+    a = p * _xlogx_terms(p)
+    a += q * _xlogx_terms(q)
+    return np.negative(a, out=a)
+
+
 def _xlogx_terms(p: np.ndarray) -> np.ndarray:
     """``log p`` where ``p > 0`` and 0 elsewhere (terms with ``p = 0`` carry no weight)."""
     out = np.zeros_like(p)
@@ -892,9 +909,12 @@ def single_robot_information(
         I[X; z_i] = h\\big(\\textstyle\\sum_X \\varphi(X) P(z_i = 1 \\mid X)\\big)
                    - \\sum_X \\varphi(X)\\, h\\big(P(z_i = 1 \\mid X)\\big),
 
-    ``h`` the binary entropy.  Equal to :func:`mutual_information` for one robot (tested); it is
-    linear in the number of sets with no projection, so the env's reward and the controller's
-    critical-point test use it.  ``mu_i (m_T,)`` and ``alpha_i (m_H,)`` are robot ``i``'s rows.
+    ``h`` the binary entropy.  Equal to :func:`mutual_information` for one robot (tested).  On a
+    distribution's canonical sets the sums run over the marginals on the footprints (eq. 13,
+    :func:`rfs.project_probs`, whose row maps are cached, so a repeated footprint costs one
+    ``bincount``); on any other sets they run over every set, with no projection.  The env's
+    reward and the controller's critical-point test use it.  ``mu_i (m_T,)`` and
+    ``alpha_i (m_H,)`` are robot ``i``'s rows.
     ``check=False`` skips validation, for callers passing a distribution's own sets and
     probabilities with rows from :func:`~hazard_search_env.models.cell_average` (the result
     is the same).
@@ -910,14 +930,26 @@ def single_robot_information(
         ts = target_sets if isinstance(target_sets, np.ndarray) else t_sets
         hs = hazard_sets if isinstance(hazard_sets, np.ndarray) else h_sets
     else:
-        ts, hs = target_sets, hazard_sets
-        phi = target_probs / target_probs.sum()  # as _check_probs normalizes
-        psi = hazard_probs / hazard_probs.sum()
-    no = np.zeros(1, dtype=bool)
-    survive = float(psi @ rfs.joint_survival_likelihood(hs, alpha_i[None], no, p_f, check=False))
-    miss = rfs.joint_detection_likelihood(ts, mu_i[None], no, p_fp, check=False)  # (1-p_fp) a_i
+        ts, hs, phi, psi = target_sets, hazard_sets, target_probs, hazard_probs
+    if rfs.is_canonical(ts) and rfs.is_canonical(hs):
+        fp_t = np.flatnonzero(mu_i > 0.0)
+        fp_h = np.flatnonzero(alpha_i > 0.0)
+        total_t, total_h = phi.sum(), psi.sum()  # normalized as _check_probs does
+        ts, phi = rfs.project_probs(ts, phi, fp_t, check=False)
+        hs, psi = rfs.project_probs(hs, psi, fp_h, check=False)
+        phi /= total_t
+        psi /= total_h
+        # few sets of few cells: the products directly, (1 - p) prod_{j in V} (1 - p_j)
+        survive = (1.0 - p_f) * float(psi @ _set_products(hs, 1.0 - alpha_i[fp_h]))
+        miss = (1.0 - p_fp) * _set_products(ts, 1.0 - mu_i[fp_t])
+    else:
+        phi, psi = phi / phi.sum(), psi / psi.sum()
+        no = np.zeros(1, dtype=bool)
+        survive = float(psi @ rfs.joint_survival_likelihood(hs, alpha_i[None], no, p_f,
+                                                            check=False))
+        miss = rfs.joint_detection_likelihood(ts, mu_i[None], no, p_fp, check=False)
     p1 = survive * (1.0 - miss)
     pz = float(phi @ p1)
     h_z = float(entr(pz) + entr(1.0 - pz))
-    h_z_given_x = float(phi @ (entr(p1) + entr(1.0 - p1)))
+    h_z_given_x = float(phi @ _binary_entropy(p1))
     return max(h_z - h_z_given_x, 0.0)

@@ -44,6 +44,8 @@ __all__ = [
     "joint_detection_likelihood",
     "joint_survival_likelihood",
     "split_weights",
+    "is_canonical",
+    "project_probs",
     "RFSDistribution",
 ]
 
@@ -311,6 +313,91 @@ def _remap_index(
         pad = np.full((mapped.shape[0], new_k - mapped.shape[1]), -1, dtype=np.intp)
         mapped = np.concatenate([mapped, pad], axis=1)
     return set_index(mapped, new_m, new_k, check=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Projection onto a footprint (eq. 13)
+# ---------------------------------------------------------------------------------------------
+
+# Row maps of the canonical enumerations' projections, shared by every distribution on the same
+# ``(m, k)``.  A robot's footprint changes only when it crosses a cell boundary, so the same few
+# maps serve many steps.  First in, first out, bounded in bytes.
+_PROJECTIONS: OrderedDict = OrderedDict()
+_PROJECTIONS_MAX_BYTES = 64 * 2**20
+
+
+def _projection_rows(sets: np.ndarray, m: int, k: int, cells: np.ndarray):
+    """``(idx, f_m, f_k)``: the row of each ``sets[r] ∩ cells`` after ``cells[i] -> i``."""
+    f_m = cells.size
+    f_k = min(k, f_m)
+    table = np.full(m + 1, -1, dtype=np.intp)
+    table[cells] = np.arange(f_m, dtype=np.intp)
+    return _remap_index(sets, table, f_m, f_k), f_m, f_k
+
+
+def _canonical_projection(m: int, k: int, cells: np.ndarray):
+    """:func:`_projection_rows` of ``enumerate_sets(m, k)``, cached (checked ``cells``)."""
+    key = (m, k, cells.tobytes())
+    hit = _PROJECTIONS.get(key)
+    if hit is not None:
+        return hit
+    idx, f_m, f_k = _projection_rows(_enumeration(m, k).sets, m, k, cells)
+    idx.setflags(write=False)
+    hit = (idx, f_m, f_k)
+    _PROJECTIONS[key] = hit
+    total = sum(v[0].nbytes for v in _PROJECTIONS.values())
+    while total > _PROJECTIONS_MAX_BYTES and len(_PROJECTIONS) > 1:
+        _, old = _PROJECTIONS.popitem(last=False)
+        total -= old[0].nbytes
+    return hit
+
+
+def is_canonical(sets) -> bool:
+    """Whether ``sets`` is a cached :func:`enumerate_sets` array (a distribution's ``.sets``)."""
+    return isinstance(sets, np.ndarray) and _canonical_of(sets) is not None
+
+
+def project_probs(
+    sets: np.ndarray, probs, cells, *, check: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """The marginal on a footprint, eq. (13): ``phi(V) = sum_{X : X ∩ F = V} phi(X)``.
+
+    Parameters
+    ----------
+    sets : numpy.ndarray
+        A canonical enumeration (a distribution's ``.sets``; see :func:`is_canonical`).
+    probs : array_like, shape (S,)
+        ``phi`` on ``sets``.
+    cells : array_like of int
+        The footprint ``F``, distinct labels, relabelled ``cells[i] -> i``.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The projection's canonical sets ``enumerate_sets(len(F), min(k, len(F)))`` and
+        ``phi(V)`` on them.  The row map is cached per ``(m, k, F)``, so repeated footprints
+        cost one ``bincount``.  ``check=False`` (internal callers with ``probs`` a float64
+        array and ``cells`` ascending ``intp`` labels, e.g. from ``flatnonzero``) skips
+        validation.
+    """
+    entry = _canonical_of(sets) if isinstance(sets, np.ndarray) else None
+    if entry is None:
+        raise ValueError("sets must be a canonical enumerate_sets array (a distribution's .sets)")
+    p, arr = probs, cells
+    if check:
+        p = np.asarray(probs, dtype=np.float64)
+        if p.shape != (sets.shape[0],):
+            raise ValueError(f"probs must have shape ({sets.shape[0]},), got {p.shape}")
+        arr = np.asarray(cells)
+        if arr.ndim != 1 or (arr.size and not np.issubdtype(arr.dtype, np.integer)):
+            raise ValueError(f"cells must be a 1-D array of integer labels, got {arr!r}")
+        arr = arr.astype(np.intp, copy=False)
+        if arr.size and (arr.min() < 0 or arr.max() >= entry.m
+                         or np.unique(arr).size != arr.size):
+            raise ValueError(f"cells must be distinct labels in [0, {entry.m})")
+    idx, f_m, f_k = _canonical_projection(entry.m, entry.k, arr)
+    target = _enumeration(f_m, f_k)
+    return target.sets, np.bincount(idx, weights=p, minlength=target.sets.shape[0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -971,18 +1058,17 @@ class RFSDistribution:
 
     def _projection(self, cells):
         arr = self._check_labels("cells", cells)
-        f_m = arr.size
-        f_k = min(self.max_size, f_m)
-        table = np.full(self.n_cells + 1, -1, dtype=np.intp)
-        table[arr] = np.arange(f_m, dtype=np.intp)
-        return _remap_index(self.sets, table, f_m, f_k), f_m, f_k
+        if _canonical_of(self.sets) is not None:
+            return _canonical_projection(self.n_cells, self.max_size, arr)
+        return _projection_rows(self.sets, self.n_cells, self.max_size, arr)
 
     def projection_index(self, cells) -> np.ndarray:
         """Row map ``X -> X ∩ F`` of the projection onto ``cells`` (eq. 13), shape ``(S,)``.
 
         ``out[r]`` is the row of ``sets[r] ∩ cells`` in ``enumerate_sets(len(cells),
         min(max_size, len(cells)))`` after relabelling ``cells[i] -> i`` (any order of distinct
-        labels is accepted; pass them sorted to keep the relative order of labels).
+        labels is accepted; pass them sorted to keep the relative order of labels).  The map
+        depends only on ``(n_cells, max_size, cells)``; it is cached and **read-only**.
         """
         return self._projection(cells)[0]
 

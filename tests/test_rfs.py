@@ -638,3 +638,29 @@ def test_unchecked_likelihoods_equal_checked():
         np.testing.assert_array_equal(fn(d.sets, mu, z, p, check=False), fn(d.sets, mu, z, p))
     with pytest.raises(ValueError, match="alive"):
         rfs.joint_detection_likelihood(d.sets, mu, z, 0.05, alive=[1, 1, 0], check=False)
+
+
+def test_project_probs_matches_project_and_is_cached():
+    rng = np.random.default_rng(4)
+    d = RFSDistribution.uniform_prior(9, 3)
+    d.update(rng.random(d.n_sets) + 0.01)
+    cells = np.array([1, 4, 5, 8])
+    sets, probs = rfs.project_probs(d.sets, d.probs, cells)
+    ref = d.project(cells)
+    assert sets is ref.sets
+    np.testing.assert_allclose(probs, ref.probs, rtol=1e-12)
+    # brute force: aggregate by X ∩ F
+    agg: dict = {}
+    for row, p in zip(d.sets, d.probs, strict=True):
+        v = tuple(int(np.flatnonzero(cells == c)[0]) for c in row if c in cells)
+        agg[v] = agg.get(v, 0.0) + p
+    for row, p in zip(sets, probs, strict=True):
+        assert p == pytest.approx(agg.get(tuple(row[row >= 0]), 0.0), abs=1e-14)
+    idx = d.projection_index(cells)
+    assert idx is d.projection_index(cells) and not idx.flags.writeable  # cached, read-only
+    with pytest.raises(ValueError, match="canonical"):
+        rfs.project_probs(d.sets.copy(), d.probs, cells)
+    with pytest.raises(ValueError, match="cells"):
+        rfs.project_probs(d.sets, d.probs, [1, 1])
+    with pytest.raises(ValueError, match="probs"):
+        rfs.project_probs(d.sets, d.probs[:-1], cells)
