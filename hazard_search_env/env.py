@@ -208,6 +208,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         t = self.t
         world.move(a)
         q = world.positions.copy()
+        self._prefetch_models(q)
         # expected information gain under the pre-step beliefs (eq. 6, 15 for one robot)
         mi = np.array([self.information_gain(i, q[i]) for i in range(n)]) \
             if cfg.reward_mode == "mi" else np.zeros(n)
@@ -286,6 +287,19 @@ class HazardSearchParallelEnv(ParallelEnv):
                 stats.append(self.estimators[i].incorporate(batches[i] + inbox[i]))
         self.base_estimator.incorporate(batches[n] + inbox[n])
         return stats
+
+    def _prefetch_models(self, q: np.ndarray) -> None:
+        """Compute this step's ``mu`` and ``alpha`` rows in one call per distinct grid.
+
+        Every belief shares the env's :class:`CellAverageMemo`; the rewards and updates that
+        follow then look the rows up instead of computing them one robot at a time.
+        """
+        self.base_estimator.alpha(q)  # the hazard grid is the same for every belief
+        seen = set()
+        for e in (*self.estimators, self.base_estimator):
+            if e.tree.structure not in seen:
+                seen.add(e.tree.structure)
+                e.mu(q)
 
     def _robot_adjacency(self, q: np.ndarray) -> np.ndarray:
         d = np.linalg.norm(q[:, None] - q[None], axis=-1)

@@ -13,6 +13,7 @@ once, whichever way it arrives (own reading, Alg. 1 exchange, failure notice).
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -59,28 +60,48 @@ class CellAverageMemo:
 
     def __init__(self, max_rows: int = 4096) -> None:
         self.max_rows = int(max_rows)
-        self._rows: dict[tuple, np.ndarray] = {}
+        self._grids: dict[tuple, dict[bytes, np.ndarray]] = {}  # (model, structure) -> rows
+        self._order: deque = deque()  # (grid key, point key) in insertion order
+        self._n_rows = 0
 
     def __call__(self, model, q: np.ndarray, tree: Quadtree) -> np.ndarray:
         """``cell_average(model, q, tree.samples)``, ``(n, m)``, a fresh array."""
-        struct = tree.structure
-        keys = [(model, struct, row.tobytes()) for row in q]
-        rows = [self._rows.get(k) for k in keys]
-        missing = [i for i, r in enumerate(rows) if r is None]
+        grid_key = (model, tree.structure)
+        rows = self._grids.get(grid_key)
+        if rows is None:
+            rows = self._grids[grid_key] = {}
+        out = np.empty((q.shape[0], tree.n_leaves))
+        missing = []
+        for i, point in enumerate(q):
+            row = rows.get(point.tobytes())
+            if row is None:
+                missing.append(i)
+            else:
+                out[i] = row
         if missing:
             new = cell_average(model, q[missing], tree.samples)
+            new.flags.writeable = False
+            out[missing] = new
             for i, row in zip(missing, new, strict=True):
-                row.flags.writeable = False
-                rows[i] = row
-                self._rows[keys[i]] = row
-            while len(self._rows) > self.max_rows:
-                del self._rows[next(iter(self._rows))]
-        if not rows:
-            return np.zeros((0, tree.n_leaves))
-        return np.stack(rows)
+                key = q[i].tobytes()
+                if key not in rows:  # a point may repeat within q
+                    rows[key] = row
+                    self._order.append((grid_key, key))
+                    self._n_rows += 1
+            while self._n_rows > self.max_rows:
+                old_grid, old_key = self._order.popleft()
+                grid = self._grids[old_grid]
+                del grid[old_key]
+                if not grid:
+                    del self._grids[old_grid]
+                self._n_rows -= 1
+        return out
+
+    def __len__(self) -> int:
+        return self._n_rows
 
     def __getstate__(self) -> dict:
-        return {"max_rows": self.max_rows, "_rows": {}}
+        return {"max_rows": self.max_rows, "_grids": {}, "_order": deque(), "_n_rows": 0}
 
 
 class Estimator:

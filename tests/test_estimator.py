@@ -116,10 +116,10 @@ def test_cell_average_memo_rows_equal_recomputed_rows_and_are_shared():
         np.testing.assert_array_equal(e.mu(q), cell_average(CFG.sensor_model, q, e.tree.samples))
         np.testing.assert_array_equal(
             e.alpha(q[::-1]), cell_average(CFG.failure_model, q[::-1], e.hazard_grid.samples))
-    assert len(memo._rows) <= 6  # the oldest rows were dropped
+    assert len(memo) == 6  # the oldest rows were dropped
     out = a.mu(q[:1])
     out[:] = -1.0  # callers get fresh arrays
     assert a.mu(q[:1]).min() >= 0.0
-    assert pickle.loads(pickle.dumps(memo))._rows == {}
+    assert len(pickle.loads(pickle.dumps(memo))) == 0
     with pytest.raises(ValueError, match="q"):
         a.mu(np.array([[np.nan, 1.0]]))
