@@ -15,7 +15,7 @@ from .comms import Communication
 from .config import HazardSearchConfig
 from .estimator import CellAverageMemo, Estimator, IncorporateResult
 from .metrics import gospa, ospa
-from .observation import ObservationLayout, PixelGrid
+from .observation import ObservationLayout, PixelGrid, Spreader
 from .world import Measurement, World
 
 __all__ = ["HazardSearchParallelEnv"]
@@ -123,6 +123,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         )
         self._global_grid = PixelGrid((0.0, 0.0), tuple(config.hazard_cell_size),
                                       tuple(config.hazard_cells))
+        self._global_spreaders: dict[tuple, Spreader] = {}
         self._np_random, _ = seeding.np_random(None)
         self._fig = None
         self._viewer = None
@@ -332,8 +333,22 @@ class HazardSearchParallelEnv(ParallelEnv):
         return tgt, haz
 
     def _global_maps(self, e: Estimator) -> tuple[np.ndarray, np.ndarray]:
-        """Coarse maps on the hazard grid's cells (cached with the belief's summaries)."""
-        return e._cached("global_maps", lambda: self._belief_maps(e, self._global_grid))
+        """Coarse maps on the hazard grid's cells (cached with the belief's summaries; the
+        linear maps from leaves to coarse cells are kept per grid structure)."""
+        def compute():
+            tgt = self._global_spreader(e.tree)(e.target_occupancy())
+            haz = self._global_spreader(e.hazard_grid)(e.hazard_occupancy())
+            return tgt, haz
+        return e._cached("global_maps", compute)
+
+    def _global_spreader(self, tree) -> Spreader:
+        spreaders = self._global_spreaders
+        sp = spreaders.get(tree.structure)
+        if sp is None:
+            if len(spreaders) >= 256:
+                del spreaders[next(iter(spreaders))]
+            sp = spreaders[tree.structure] = self._global_grid.spreader(tree.bounds)
+        return sp
 
     def _observe(self, i: int) -> np.ndarray:
         cfg = self.config

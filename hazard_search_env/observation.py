@@ -14,7 +14,9 @@ import numpy as np
 
 from .config import HazardSearchConfig
 
-__all__ = ["Channel", "ObservationLayout", "PixelGrid", "spread_over_pixels", "pixel_bounds"]
+__all__ = [
+    "Channel", "ObservationLayout", "PixelGrid", "Spreader", "spread_over_pixels", "pixel_bounds",
+]
 
 
 @dataclass(frozen=True)
@@ -136,6 +138,10 @@ class PixelGrid:
         The overlap of pixel ``(ix, iy)`` with a leaf is the product of the overlaps of column
         ``ix`` and row ``iy``, so the ``(nx * ny, m)`` overlap matrix is one outer product.
         """
+        return self.spreader(leaf_bounds)(occupancy)
+
+    def spreader(self, leaf_bounds: np.ndarray) -> Spreader:
+        """The linear map of :meth:`spread` for these leaves, to reuse while they stay put."""
         lb = leaf_bounds
         x0, x1, y0, y1 = self.edges()
         ox = np.clip(np.minimum(x1[:, None], lb[None, :, 2])
@@ -144,7 +150,19 @@ class PixelGrid:
                      - np.maximum(y0[:, None], lb[None, :, 1]), 0.0, None)
         overlap = (ox[:, None, :] * oy[None, :, :]).reshape(-1, lb.shape[0])
         area = (lb[:, 2] - lb[:, 0]) * (lb[:, 3] - lb[:, 1])
-        return overlap @ (np.asarray(occupancy) / area)
+        return Spreader(overlap, area)
+
+
+@dataclass(frozen=True, eq=False)
+class Spreader:
+    """``occupancy -> overlap @ (occupancy / area)``: leaf occupancies to expected counts per
+    pixel, with ``overlap[p, j] = |pixel_p ∩ leaf_j|`` and ``area[j] = |leaf_j|``."""
+
+    overlap: np.ndarray
+    area: np.ndarray
+
+    def __call__(self, occupancy: np.ndarray) -> np.ndarray:
+        return self.overlap @ (np.asarray(occupancy) / self.area)
 
 
 def pixel_bounds(origin: np.ndarray, size, shape: tuple[int, int]) -> np.ndarray:

@@ -67,6 +67,7 @@ class Quadtree:
         self._samples: CellSamples | None = None
         self._bounds: np.ndarray | None = None
         self._structure: tuple | None = None
+        self._groups: list[list[int]] | None = None
 
     # ---- geometry ---------------------------------------------------------------------------
     @property
@@ -180,10 +181,17 @@ class Quadtree:
         self._samples = None
         self._bounds = None
         self._structure = None
+        self._groups = None
         return list(range(self.n_leaves - 4, self.n_leaves))
 
     def sibling_groups(self) -> list[list[int]]:
-        """Labels of every complete group of four sibling leaves (candidates for merging)."""
+        """Labels of every complete group of four sibling leaves (candidates for merging);
+        cached between structure changes (read-only)."""
+        if self._groups is None:
+            self._groups = self._find_sibling_groups()
+        return self._groups
+
+    def _find_sibling_groups(self) -> list[list[int]]:
         index = {k: n for n, k in enumerate(self.leaves)}
         groups = []
         seen = set()
@@ -214,6 +222,7 @@ class Quadtree:
         self._samples = None
         self._bounds = None
         self._structure = None
+        self._groups = None
         return self.n_leaves - 1
 
     def copy(self) -> Quadtree:
