@@ -13,7 +13,7 @@ from pettingzoo import ParallelEnv
 from . import information
 from .comms import Communication
 from .config import HazardSearchConfig
-from .estimator import CellAverageMemo, Estimator, IncorporateResult
+from .estimator import Estimator, IncorporateResult, ModelMemo
 from .metrics import gospa, ospa
 from .observation import ObservationLayout, PixelGrid, Spreader
 from .world import Measurement, World
@@ -159,7 +159,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.world = World(cfg, self._np_random, targets=options.get("targets"),
                            hazards=options.get("hazards"), robots=options.get("robots"))
         self.comms = Communication(cfg.n_robots, cfg.comm_radius)
-        memo = CellAverageMemo()  # one for every belief: a measurement's rows are computed once
+        memo = ModelMemo()  # one for every belief: rows and likelihoods are computed once
         if cfg.shared_belief:
             team = Estimator(cfg, memo)
             self.base_estimator = team
@@ -292,7 +292,7 @@ class HazardSearchParallelEnv(ParallelEnv):
     def _prefetch_models(self, q: np.ndarray) -> None:
         """Compute this step's ``mu`` and ``alpha`` rows in one call per distinct grid.
 
-        Every belief shares the env's :class:`CellAverageMemo`; the rewards and updates that
+        Every belief shares the env's :class:`ModelMemo`; the rewards and updates that
         follow then look the rows up instead of computing them one robot at a time.
         """
         self.base_estimator.alpha(q)  # the hazard grid is the same for every belief

@@ -26,7 +26,7 @@ from .models import cell_average, cell_average_and_gradient
 from .quadtree import Quadtree, cells_to_refine
 from .world import Measurement
 
-__all__ = ["CellAverageMemo", "Estimator", "IncorporateResult"]
+__all__ = ["Estimator", "IncorporateResult", "ModelMemo"]
 
 
 @dataclass(frozen=True)
@@ -47,24 +47,37 @@ class IncorporateResult:
     merges: int
 
 
-class CellAverageMemo:
-    """Cell averages (eqs. 7-8) remembered per query point and grid structure.
+class ModelMemo:
+    """Model evaluations shared by an env's beliefs: cell-average rows and batch likelihoods.
 
-    A measurement's ``mu`` and ``alpha`` rows are needed by the reward, by the robot's own
-    update and by every belief the measurement reaches; beliefs that share a grid structure
-    (always the hazard grid, usually the target tree) share the rows.  A row depends only on the
-    model, the grid's :attr:`Quadtree.structure` and the point, and :func:`cell_average` computes
-    each row independently of the others, so a remembered row is the recomputed one bit for bit.
-    The oldest rows are dropped beyond ``max_rows``; pickling drops them all.
+    A measurement's ``mu`` and ``alpha`` rows (eqs. 7-8) are needed by the reward, by the
+    robot's own update and by every belief the measurement reaches, and robots within ``R_c``
+    of each other receive the same batch in the same step.  Both depend only on the model, the
+    grid's :attr:`Quadtree.structure` and the measurements, not on the belief, so beliefs that
+    share a grid structure (always the hazard grid, usually the target tree) share them:
+
+    * a row is remembered per ``(model, structure, point)``; :func:`cell_average` computes each
+      row independently of the others, so a remembered row is the recomputed one bit for bit;
+    * a batch likelihood is remembered per ``(filter, structure, measurement keys)``, computed
+      from the batch in key order, so any two beliefs given the same measurements, in any order,
+      apply the same likelihood bit for bit (eq. 11's order independence, exactly).
+
+    The oldest entries are dropped beyond ``max_rows`` and ``max_likelihoods``; pickling drops
+    them all.
     """
 
-    def __init__(self, max_rows: int = 4096) -> None:
+    def __init__(self, max_rows: int = 4096, max_likelihoods: int = 32) -> None:
         self.max_rows = int(max_rows)
+        self.max_likelihoods = int(max_likelihoods)
+        self._clear()
+
+    def _clear(self) -> None:
         self._grids: dict[tuple, dict[bytes, np.ndarray]] = {}  # (model, structure) -> rows
         self._order: deque = deque()  # (grid key, point key) in insertion order
         self._n_rows = 0
+        self._likelihoods: dict[tuple, np.ndarray] = {}
 
-    def __call__(self, model, q: np.ndarray, tree: Quadtree) -> np.ndarray:
+    def cell_average(self, model, q: np.ndarray, tree: Quadtree) -> np.ndarray:
         """``cell_average(model, q, tree.samples)``, ``(n, m)``, a fresh array."""
         grid_key = (model, tree.structure)
         rows = self._grids.get(grid_key)
@@ -97,11 +110,27 @@ class CellAverageMemo:
                 self._n_rows -= 1
         return out
 
+    def likelihood(self, key: tuple, compute) -> np.ndarray:
+        """The remembered ``compute()`` for ``key`` (computed on a miss), read-only."""
+        lik = self._likelihoods.get(key)
+        if lik is None:
+            lik = compute()
+            lik.flags.writeable = False
+            self._likelihoods[key] = lik
+            if len(self._likelihoods) > self.max_likelihoods:
+                del self._likelihoods[next(iter(self._likelihoods))]
+        return lik
+
     def __len__(self) -> int:
+        """Number of remembered rows."""
         return self._n_rows
 
     def __getstate__(self) -> dict:
-        return {"max_rows": self.max_rows, "_grids": {}, "_order": deque(), "_n_rows": 0}
+        return {"max_rows": self.max_rows, "max_likelihoods": self.max_likelihoods}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._clear()
 
 
 class Estimator:
@@ -111,9 +140,9 @@ class Estimator:
     ----------
     config : HazardSearchConfig
         Grid, model and filter parameters.
-    memo : CellAverageMemo, optional
-        Where ``mu`` and ``alpha`` rows are remembered; the env gives all its beliefs one, so
-        a row is computed once per step however many beliefs use it.  Default: a new one.
+    memo : ModelMemo, optional
+        Where model rows and batch likelihoods are remembered; the env gives all its beliefs
+        one, so each is computed once however many beliefs use it.  Default: a new one.
 
     Attributes
     ----------
@@ -129,7 +158,7 @@ class Estimator:
         Everything incorporated, in the order it arrived.
     """
 
-    def __init__(self, config: HazardSearchConfig, memo: CellAverageMemo | None = None) -> None:
+    def __init__(self, config: HazardSearchConfig, memo: ModelMemo | None = None) -> None:
         c = config
         self.config = c
         self.tree = Quadtree(c.width, c.height, c.root_cells, c.min_leaf_size, c.max_leaves,
@@ -146,7 +175,7 @@ class Estimator:
         self._sensor = c.sensor_model
         self._failure = c.failure_model
         self._cache: dict[str, object] = {}
-        self._memo = CellAverageMemo() if memo is None else memo
+        self._memo = ModelMemo() if memo is None else memo
 
     def _cached(self, name: str, fn):
         """Summaries are cached until the next change of either distribution."""
@@ -157,11 +186,11 @@ class Estimator:
     # ---- cell-averaged models on this belief's grids (eqs. 7-8) ---------------------------
     def mu(self, q) -> np.ndarray:
         """``mu (n, m_T)`` on the current target leaves (eq. 8)."""
-        return self._memo(self._sensor, _points(q), self.tree)
+        return self._memo.cell_average(self._sensor, _points(q), self.tree)
 
     def alpha(self, q) -> np.ndarray:
         """``alpha (n, m_H)`` on the hazard grid (eq. 7)."""
-        return self._memo(self._failure, _points(q), self.hazard_grid)
+        return self._memo.cell_average(self._failure, _points(q), self.hazard_grid)
 
     def mu_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
         """``mu (n, m_T)`` and ``dmu (n, m_T, 2)``."""
@@ -176,8 +205,9 @@ class Estimator:
                     ) -> IncorporateResult:
         """Apply every not-yet-seen measurement in one batch, then adapt the grid.
 
-        Order does not matter (eq. 11).  Duplicate keys (already incorporated, or repeated in
-        the batch) are skipped.
+        Order does not matter (eq. 11), not even in the last bit: the likelihood is computed
+        from the batch in key order.  Duplicate keys (already incorporated, or repeated in the
+        batch) are skipped.
         """
         new: list[Measurement] = []
         for m in measurements:
@@ -188,18 +218,24 @@ class Estimator:
         if not new:
             return IncorporateResult(0, h0, h0, h0, 0, 0)
         self.log.extend(new)
-        q = np.array([m.position for m in new], dtype=np.float64)
-        z = np.array([m.z for m in new], dtype=np.int64)
-        f = np.array([m.f for m in new], dtype=np.int64)
-        c = self.config
         self._cache.clear()
+        batch = sorted(new, key=lambda m: m.key)
+        keys = tuple(m.key for m in batch)
+        q = np.array([m.position for m in batch], dtype=np.float64)
+        z = np.array([m.z for m in batch], dtype=np.int64)
+        f = np.array([m.f for m in batch], dtype=np.int64)
+        c = self.config
         # the model rows come from cell_average and the readings are 0/1: no re-validation
-        self.hazards.update(rfs.joint_survival_likelihood(
-            self.hazards.sets, self.alpha(q), f, c.p_f, check=False))
+        self.hazards.update(self._memo.likelihood(
+            ("hazards", self.hazard_grid.structure, keys),
+            lambda: rfs.joint_survival_likelihood(self.hazards.sets, self.alpha(q), f, c.p_f,
+                                                  check=False)))
         working = f == 0
         if working.any():
-            self.targets.update(rfs.joint_detection_likelihood(
-                self.targets.sets, self.mu(q[working]), z[working], c.p_fp, check=False))
+            self.targets.update(self._memo.likelihood(
+                ("targets", self.tree.structure, keys),
+                lambda: rfs.joint_detection_likelihood(self.targets.sets, self.mu(q[working]),
+                                                       z[working], c.p_fp, check=False)))
         h1 = self.entropy()
         splits = merges = 0
         if adapt:

@@ -104,10 +104,10 @@ def test_sitting_on_a_target_refines_the_grid_there(rule):
 def test_cell_average_memo_rows_equal_recomputed_rows_and_are_shared():
     import pickle
 
-    from hazard_search_env.estimator import CellAverageMemo
+    from hazard_search_env.estimator import ModelMemo
     from hazard_search_env.models import cell_average
 
-    memo = CellAverageMemo(max_rows=6)
+    memo = ModelMemo(max_rows=6)
     a, b = Estimator(CFG, memo), Estimator(CFG, memo)
     b.incorporate(readings(3), adapt=False)
     b.tree.split(0)  # b's tree now differs from a's: its rows must not be reused for a
