@@ -327,10 +327,10 @@ class HazardSearchParallelEnv(ParallelEnv):
         return np.flatnonzero(known)
 
     # ---- observations, state, infos -------------------------------------------------------------
-    def _belief_maps(self, e: Estimator, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
-        tgt = grid.spread(e.tree.bounds, e.target_occupancy())
-        haz = grid.spread(e.hazard_grid.bounds, e.hazard_occupancy())
-        return tgt, haz
+    def _belief_maps(self, e: Estimator, grid: PixelGrid) -> list[np.ndarray]:
+        """Target and hazard rasters of belief ``e`` on ``grid``."""
+        return grid.spread_many([e.tree.bounds, e.hazard_grid.bounds],
+                                [e.target_occupancy(), e.hazard_occupancy()])
 
     def _global_maps(self, e: Estimator) -> tuple[np.ndarray, np.ndarray]:
         """Coarse maps on the hazard grid's cells (cached with the belief's summaries; the

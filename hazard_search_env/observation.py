@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -113,6 +114,7 @@ class PixelGrid:
     size: tuple[float, float]
     shape: tuple[int, int]
 
+    @cached_property
     def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Pixel column edges ``x0, x1 (nx,)`` and row edges ``y0, y1 (ny,)``."""
         x0 = self.origin[0] + np.arange(self.shape[0]) * self.size[0]
@@ -125,7 +127,7 @@ class PixelGrid:
 
     def centres_outside(self, width: float, height: float) -> np.ndarray:
         """``(nx * ny,)`` bool: pixel centre outside ``[0, width] x [0, height]``."""
-        x0, x1, y0, y1 = self.edges()
+        x0, x1, y0, y1 = self.edges
         cx = 0.5 * (x0 + x1)
         cy = 0.5 * (y0 + y1)
         out_x = (cx < 0) | (cx > width)
@@ -133,21 +135,44 @@ class PixelGrid:
         return (out_x[:, None] | out_y[None, :]).ravel()
 
     def spread(self, leaf_bounds: np.ndarray, occupancy: np.ndarray) -> np.ndarray:
-        """:func:`spread_over_pixels` on this grid, bit for bit, at the cost of ``nx + ny`` rows.
+        """:func:`spread_over_pixels` on this grid, through the separable overlaps.
 
-        The overlap of pixel ``(ix, iy)`` with a leaf is the product of the overlaps of column
-        ``ix`` and row ``iy``, so the ``(nx * ny, m)`` overlap matrix is one outer product.
+        The overlap of pixel ``(ix, iy)`` with leaf ``j`` is ``ox[ix, j] oy[iy, j]``, the
+        overlaps of its column and its row, so the raster is the ``(nx, ny)`` matrix product
+        ``(ox * w) @ oy.T`` with ``w_j = occ_j / |leaf_j|``: no ``(nx * ny, m)`` matrix.
         """
-        return self.spreader(leaf_bounds)(occupancy)
+        return self.spread_many([leaf_bounds], [occupancy])[0]
 
-    def spreader(self, leaf_bounds: np.ndarray) -> Spreader:
-        """The linear map of :meth:`spread` for these leaves, to reuse while they stay put."""
-        lb = leaf_bounds
-        x0, x1, y0, y1 = self.edges()
+    def spread_many(self, bounds: list[np.ndarray], occupancies: list[np.ndarray]
+                    ) -> list[np.ndarray]:
+        """:meth:`spread` of several leaf sets (e.g. the target and hazard grids) at once."""
+        lb = np.concatenate(bounds) if len(bounds) > 1 else bounds[0]
+        ox, oy = self._overlaps(lb)
+        area = (lb[:, 2] - lb[:, 0]) * (lb[:, 3] - lb[:, 1])
+        w = np.concatenate(occupancies) if len(occupancies) > 1 else np.asarray(occupancies[0])
+        w = w / area
+        out = []
+        lo = 0
+        for b in bounds:
+            hi = lo + b.shape[0]
+            out.append(((ox[:, lo:hi] * w[lo:hi]) @ oy[:, lo:hi].T).ravel())
+            lo = hi
+        return out
+
+    def _overlaps(self, lb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Column overlaps ``(nx, m)`` and row overlaps ``(ny, m)`` with the leaves ``lb``."""
+        x0, x1, y0, y1 = self.edges
         ox = np.clip(np.minimum(x1[:, None], lb[None, :, 2])
                      - np.maximum(x0[:, None], lb[None, :, 0]), 0.0, None)
         oy = np.clip(np.minimum(y1[:, None], lb[None, :, 3])
                      - np.maximum(y0[:, None], lb[None, :, 1]), 0.0, None)
+        return ox, oy
+
+    def spreader(self, leaf_bounds: np.ndarray) -> Spreader:
+        """The linear map of :func:`spread_over_pixels` for these leaves, as a matrix, to
+        reuse while the leaves stay put (bit for bit the general raster)."""
+        lb = leaf_bounds
+        ox, oy = self._overlaps(lb)
         overlap = (ox[:, None, :] * oy[None, :, :]).reshape(-1, lb.shape[0])
         area = (lb[:, 2] - lb[:, 0]) * (lb[:, 3] - lb[:, 1])
         return Spreader(overlap, area)

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from math import comb
 
 import numpy as np
+import scipy.sparse
 
 from ._validation import as_float_array, check_probability_array, check_scalar
 
@@ -105,12 +106,14 @@ class _Enumeration:
     sizes: np.ndarray
     plan: tuple
     columns: np.ndarray  # sets.T, contiguous: the label columns that :func:`_log_sums` gathers
-    flat_labels: np.ndarray  # sets.ravel() + 1: the bins of :meth:`RFSDistribution.occupancy`
+    incidence: scipy.sparse.csr_array  # (m, S), 1 where label j is in set r
 
     @property
     def nbytes(self) -> int:
         """Bytes held by the arrays (what the cache budget counts)."""
-        return sum(a.nbytes for a in (self.sets, self.sizes, self.columns, self.flat_labels))
+        inc = self.incidence
+        return sum(a.nbytes for a in (self.sets, self.sizes, self.columns, inc.data,
+                                      inc.indices, inc.indptr))
 
 
 # Enumerations are cached: a strong LRU bounded in bytes, plus weak maps that keep one array per
@@ -155,14 +158,33 @@ def _enumeration(m: int, k: int) -> _Enumeration:
     for arr in (sets, sizes, offsets):
         arr.setflags(write=False)
     columns = np.ascontiguousarray(sets.T)
-    flat_labels = sets.ravel() + 1
-    for arr in (columns, flat_labels):
-        arr.setflags(write=False)
-    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan), columns, flat_labels)
+    columns.setflags(write=False)
+    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan), columns, _incidence(sets, m))
     _ALIVE_BY_KEY[key] = entry
     _ALIVE_BY_ID[id(sets)] = entry
     _remember(entry)
     return entry
+
+
+def _incidence(sets: np.ndarray, m: int) -> scipy.sparse.csr_array:
+    """The ``(m, S)`` 0/1 matrix of ``j in sets[r]``, CSR with each row's sets ascending.
+
+    ``incidence @ probs`` sums each label's sets in row order, the order in which
+    ``bincount(sets.ravel() + 1, weights=repeat(probs, k))`` adds them, so the two agree bit for
+    bit; the sparse product is several times faster.
+    """
+    rows = np.repeat(np.arange(sets.shape[0], dtype=np.int64), sets.shape[1])
+    labels = sets.ravel()
+    valid = labels >= 0
+    order = np.argsort(labels[valid], kind="stable")  # by label, then by set
+    cols = rows[valid][order]
+    indptr = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(np.bincount(labels[valid], minlength=m), out=indptr[1:])
+    index_dtype = np.int32 if sets.shape[0] < 2**31 else np.int64
+    return scipy.sparse.csr_array(
+        (np.ones(cols.size), cols.astype(index_dtype), indptr.astype(index_dtype)),
+        shape=(m, sets.shape[0]),
+    )
 
 
 def _remember(entry: _Enumeration) -> None:
@@ -1088,10 +1110,11 @@ class RFSDistribution:
         k = self.max_size
         if k == 0 or self.n_cells == 0:
             return np.zeros(self.n_cells)
-        w = np.repeat(self.probs, k)  # each set's probability once per label slot
         entry = _canonical_of(self.sets)
-        labels = entry.flat_labels if entry is not None else self.sets.ravel() + 1
-        occ = np.bincount(labels, weights=w, minlength=self.n_cells + 1)
+        if entry is not None:
+            return entry.incidence @ self.probs
+        w = np.repeat(self.probs, k)  # each set's probability once per label slot
+        occ = np.bincount(self.sets.ravel() + 1, weights=w, minlength=self.n_cells + 1)
         return occ[1:]
 
     def cardinality(self) -> np.ndarray:

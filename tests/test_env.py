@@ -133,7 +133,7 @@ def test_observation_layout_is_named_and_consistent():
 
 @settings(max_examples=40, deadline=None)
 @given(st.floats(-8.0, 18.0), st.floats(-8.0, 18.0), st.integers(0, 3))
-def test_separable_pixel_grid_equals_the_general_raster_bit_for_bit(x, y, n_split):
+def test_separable_pixel_grid_equals_the_general_raster(x, y, n_split):
     from hazard_search_env.observation import PixelGrid, pixel_bounds, spread_over_pixels
     from hazard_search_env.quadtree import Quadtree
 
@@ -144,8 +144,12 @@ def test_separable_pixel_grid_equals_the_general_raster_bit_for_bit(x, y, n_spli
     grid = PixelGrid((x, y), (1.0, 1.0), (12, 12))
     pix = pixel_bounds(np.array([x, y]), 1.0, (12, 12))
     np.testing.assert_array_equal(grid.bounds(), pix)
-    np.testing.assert_array_equal(grid.spread(tree.bounds, occ),
+    np.testing.assert_allclose(grid.spread(tree.bounds, occ),
+                               spread_over_pixels(tree.bounds, occ, pix), rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(grid.spreader(tree.bounds)(occ),
                                   spread_over_pixels(tree.bounds, occ, pix))
+    both = grid.spread_many([tree.bounds, tree.bounds[::-1]], [occ, occ[::-1]])
+    np.testing.assert_allclose(both[1], both[0], rtol=1e-12, atol=1e-15)
     cx, cy = 0.5 * (pix[:, 0] + pix[:, 2]), 0.5 * (pix[:, 1] + pix[:, 3])
     np.testing.assert_array_equal(grid.centres_outside(10.0, 10.0),
                                   (cx < 0) | (cx > 10) | (cy < 0) | (cy > 10))

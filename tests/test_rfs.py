@@ -664,3 +664,11 @@ def test_project_probs_matches_project_and_is_cached():
         rfs.project_probs(d.sets, d.probs, [1, 1])
     with pytest.raises(ValueError, match="probs"):
         rfs.project_probs(d.sets, d.probs[:-1], cells)
+
+
+@pytest.mark.parametrize("m, k", [(0, 2), (5, 0), (7, 3), (22, 4), (64, 2)])
+def test_occupancy_sparse_product_equals_bincount_bit_for_bit(m, k):
+    d = RFSDistribution.uniform_prior(m, k)
+    d.update(np.random.default_rng(m + k).random(d.n_sets) + 0.01)
+    ref = np.bincount(d.sets.ravel() + 1, weights=np.repeat(d.probs, k), minlength=m + 1)[1:]
+    np.testing.assert_array_equal(d.occupancy(), ref)
