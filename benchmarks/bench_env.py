@@ -2,9 +2,11 @@
 
 Prints, for ``shared_belief`` False and True and 1, 4 and 8 robots, the env steps per second over
 ``--episodes`` whole episodes of ``max_cycles`` steps with uniform random actions (seeded), and
-the same run's steps per second of MPE2's ``simple_spread_v3`` (3 agents, continuous actions),
-with the ratio.  Target on the default scenario (4 robots, decentralized): at least 0.1 times
-MPE2's steps per second.  ``--profile`` prints a cProfile summary of one default episode.
+the steps per second of MPE2's ``simple_spread_v3`` (3 agents, continuous actions) measured
+just before and after each run (their mean), with the ratio; each configuration is measured
+``--repeats`` times and the medians are printed, so that a shared, frequency-scaling machine
+moves both sides of the ratio together.  Target on the default scenario (4 robots,
+decentralized): at least 0.1 times MPE2's steps per second.  ``--profile`` prints a cProfile summary of one default episode.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_env.py``.
 """
@@ -52,20 +54,27 @@ def mpe_steps_per_second(episodes: int) -> float:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=2, help="episodes per configuration")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="measurements of each configuration (the median is reported)")
     p.add_argument("--profile", action="store_true", help="profile one default episode")
     args = p.parse_args(argv)
-    mpe = mpe_steps_per_second(args.episodes)
-    print(f"MPE2 simple_spread_v3 (3 agents, continuous): {mpe:,.0f} steps/s")
-    print(f"{'shared_belief':>13} {'robots':>6} {'steps':>6} {'wall [s]':>9} {'steps/s':>8} "
-          f"{'x MPE2':>7}")
+    print(f"{'shared_belief':>13} {'robots':>6} {'steps/s':>8} {'MPE2 steps/s':>12} "
+          f"{'x MPE2':>7}   (medians of {args.repeats}; MPE2 measured next to each run)")
     for shared in (False, True):
         for n in (1, 4, 8):
-            wall, steps = run_episodes(
-                lambda n=n, shared=shared: HazardSearchParallelEnv(n_robots=n,
-                                                                   shared_belief=shared),
-                args.episodes)
-            sps = steps / wall
-            print(f"{shared!s:>13} {n:>6} {steps:>6} {wall:>9.2f} {sps:>8.1f} {sps / mpe:>7.4f}")
+            ours, mpe, ratio = [], [], []
+            for _ in range(args.repeats):
+                before = mpe_steps_per_second(args.episodes)
+                wall, steps = run_episodes(
+                    lambda n=n, shared=shared: HazardSearchParallelEnv(n_robots=n,
+                                                                       shared_belief=shared),
+                    args.episodes)
+                after = mpe_steps_per_second(args.episodes)
+                ours.append(steps / wall)
+                mpe.append(0.5 * (before + after))
+                ratio.append(ours[-1] / mpe[-1])
+            print(f"{shared!s:>13} {n:>6} {np.median(ours):>8.1f} {np.median(mpe):>12,.0f} "
+                  f"{np.median(ratio):>7.4f}")
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()
