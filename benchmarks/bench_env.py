@@ -6,7 +6,8 @@ the steps per second of MPE2's ``simple_spread_v3`` (3 agents, continuous action
 just before and after each run (their mean), with the ratio; each configuration is measured
 ``--repeats`` times and the medians are printed, so that a shared, frequency-scaling machine
 moves both sides of the ratio together.  Target on the default scenario (4 robots,
-decentralized): at least 0.1 times MPE2's steps per second.  ``--profile`` prints a cProfile summary of one default episode.
+decentralized): at least 0.1 times MPE2's steps per second.  ``--profile`` prints a cProfile
+summary of one default episode.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_env.py``.
 """
