@@ -14,7 +14,7 @@ from . import information
 from .comms import Communication
 from .config import HazardSearchConfig
 from .estimator import Estimator, IncorporateResult, ModelMemo
-from .metrics import gospa, ospa
+from .metrics import ospa_and_gospa
 from .observation import ObservationLayout, PixelGrid, Spreader
 from .world import Measurement, World
 
@@ -393,9 +393,13 @@ class HazardSearchParallelEnv(ParallelEnv):
             return
         truth = self.world.targets
         self._last_metrics = []
+        done: dict[bytes, tuple[float, float]] = {}  # beliefs often agree on the estimate
         for e in self.estimators:
             est = e.map_positions()
-            self._last_metrics.append((ospa(est, truth), gospa(est, truth)))
+            key = est.tobytes()
+            if key not in done:
+                done[key] = ospa_and_gospa(est, truth)
+            self._last_metrics.append(done[key])
 
     def _info(self, i: int) -> dict:
         e = self.estimators[i]

@@ -15,7 +15,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ._validation import as_float_array, check_scalar
 
-__all__ = ["ospa", "gospa", "cardinality_error", "entropy"]
+__all__ = ["ospa", "gospa", "ospa_and_gospa", "cardinality_error", "entropy"]
 
 
 def _points(name: str, x) -> np.ndarray:
@@ -75,6 +75,18 @@ def gospa(x, y, c: float = 10.0, p: float = 1.0) -> float:
     n, m = len(x), len(y)
     total = (_assignment(x, y, c, p) if n > 0 else 0.0) + 0.5 * c**p * (m - n)
     return float(total ** (1.0 / p))
+
+
+def ospa_and_gospa(x, y, c: float = 10.0, p: float = 1.0) -> tuple[float, float]:
+    """``(ospa(x, y, c, p), gospa(x, y, c, p))`` with one optimal assignment for both."""
+    x, y, c, p = _prepare(x, y, c, p)
+    n, m = len(x), len(y)
+    if m == 0:
+        return 0.0, 0.0
+    best = _assignment(x, y, c, p) if n > 0 else 0.0
+    o = c if n == 0 else float(((best + c**p * (m - n)) / m) ** (1.0 / p))
+    g = float((best + 0.5 * c**p * (m - n)) ** (1.0 / p))
+    return o, g
 
 
 def cardinality_error(expected_count: float, true_count: int) -> float:

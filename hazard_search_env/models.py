@@ -76,6 +76,10 @@ class TruncatedGaussian:
         """Evaluate ``g(q_i, x_k)`` for robots ``q (n, 2)`` and points ``x (P, 2)``: ``(n, P)``."""
         q = as_float_array("q", q, ndim=2, last=2)
         x = as_float_array("x", x, ndim=2, last=2)
+        return self._value(q, x)
+
+    def _value(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` on checked float arrays."""
         d2 = _sq_dist(q, x)
         return np.where(d2 <= self.radius**2, self.peak * np.exp(-d2 / self.sigma**2), 0.0)
 
@@ -113,6 +117,8 @@ class CellSamples:
     def __post_init__(self) -> None:
         if self.points.ndim != 2 or self.points.shape[1] != 2:
             raise ValueError(f"points must have shape (P, 2), got {self.points.shape}")
+        if not np.all(np.isfinite(self.points)):
+            raise ValueError("points must be finite (no NaN or inf)")
         if self.offsets[0] != 0 or self.offsets[-1] != len(self.points):
             raise ValueError("offsets must start at 0 and end at the number of points")
         if np.any(np.diff(self.offsets) <= 0):
@@ -202,7 +208,7 @@ def cell_average(model: TruncatedGaussian, q, samples: CellSamples) -> np.ndarra
     counts = samples.counts[cells]
     starts = np.zeros(len(cells), dtype=np.intp)
     np.cumsum(counts[:-1], out=starts[1:])
-    g = model(q, samples.points[mask])
+    g = model._value(q, samples.points[mask])  # the sample points are finite by construction
     out[:, cells] = np.add.reduceat(g, starts, axis=1) / counts
     return out
 

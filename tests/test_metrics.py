@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env.metrics import cardinality_error, entropy, gospa, ospa
+from hazard_search_env.metrics import cardinality_error, entropy, gospa, ospa, ospa_and_gospa
 
 
 def brute_ospa(x, y, c, p):
@@ -56,3 +56,11 @@ def test_bad_input():
         ospa([[np.nan, 0]], [[0, 0]])
     with pytest.raises(ValueError, match="c"):
         ospa([[0, 0]], [[0, 0]], c=-1)
+
+
+@pytest.mark.parametrize("n, m", [(0, 0), (0, 3), (2, 0), (2, 3), (4, 4), (5, 2)])
+def test_ospa_and_gospa_share_one_assignment(n, m):
+    rng = np.random.default_rng(n * 7 + m)
+    x, y = rng.uniform(0, 20, (n, 2)), rng.uniform(0, 20, (m, 2))
+    for c, p in ((10.0, 1.0), (5.0, 2.0)):
+        assert ospa_and_gospa(x, y, c, p) == (ospa(x, y, c, p), gospa(x, y, c, p))
