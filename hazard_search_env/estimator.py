@@ -76,6 +76,10 @@ class ModelMemo:
         self._order: deque = deque()  # (grid key, point key) in insertion order
         self._n_rows = 0
         self._likelihoods: dict[tuple, np.ndarray] = {}
+        #: lookups that found a remembered likelihood, per filter ("targets", "hazards"), and
+        #: those that computed one
+        self.hits: dict[str, int] = {"targets": 0, "hazards": 0}
+        self.misses: dict[str, int] = {"targets": 0, "hazards": 0}
 
     def cell_average(self, model, q: np.ndarray, tree: Quadtree) -> np.ndarray:
         """``cell_average(model, q, tree.samples)``, ``(n, m)``, a fresh array."""
@@ -111,8 +115,13 @@ class ModelMemo:
         return out
 
     def likelihood(self, key: tuple, compute) -> np.ndarray:
-        """The remembered ``compute()`` for ``key`` (computed on a miss), read-only."""
+        """The remembered ``compute()`` for ``key`` (computed on a miss), read-only.
+
+        ``key[0]`` names the filter; :attr:`hits` and :attr:`misses` count per name.
+        """
         lik = self._likelihoods.get(key)
+        counts = self.misses if lik is None else self.hits
+        counts[key[0]] = counts.get(key[0], 0) + 1
         if lik is None:
             lik = compute()
             lik.flags.writeable = False

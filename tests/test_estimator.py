@@ -123,3 +123,22 @@ def test_cell_average_memo_rows_equal_recomputed_rows_and_are_shared():
     assert len(pickle.loads(pickle.dumps(memo))) == 0
     with pytest.raises(ValueError, match="q"):
         a.mu(np.array([[np.nan, 1.0]]))
+
+
+def test_same_measurements_in_any_order_give_bit_identical_beliefs():
+    """Eq. 11 holds exactly: the batch likelihood is computed in key order, and a second belief
+    with the same grid and batch reuses it from the shared memo."""
+    from hazard_search_env.estimator import ModelMemo
+
+    ms = readings(9, seed=7)
+    memo = ModelMemo()
+    a, b = Estimator(CFG, memo), Estimator(CFG, memo)
+    a.incorporate(ms)
+    b.incorporate(ms[::-1])
+    np.testing.assert_array_equal(a.targets.probs, b.targets.probs)
+    np.testing.assert_array_equal(a.hazards.probs, b.hazards.probs)
+    assert memo.hits == {"targets": 1, "hazards": 1}
+    assert memo.misses == {"targets": 1, "hazards": 1}
+    c = Estimator(CFG)  # its own memo: computed afresh, same bits
+    c.incorporate(sorted(ms, key=lambda m: m.key[::-1]))
+    np.testing.assert_array_equal(a.targets.probs, c.targets.probs)
