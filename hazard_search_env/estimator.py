@@ -58,15 +58,21 @@ class ModelMemo:
 
     * a row is remembered per ``(model, structure, point)``; :func:`cell_average` computes each
       row independently of the others, so a remembered row is the recomputed one bit for bit;
-    * a batch likelihood is remembered per ``(filter, structure, measurement keys)``, computed
-      from the batch in key order, so any two beliefs given the same measurements, in any order,
-      apply the same likelihood bit for bit (eq. 11's order independence, exactly).
+    * a batch likelihood is remembered per ``(filter, model, p_fp or p_f, k_max, structure,
+      measurement keys)``, computed from the batch in key order, so any two beliefs given the
+      same measurements, in any order, apply the same likelihood bit for bit (eq. 11's order
+      independence, exactly).  A measurement key ``(robot, incarnation, step)`` identifies the
+      reading, so one memo may serve beliefs of different configs, never two different readings
+      under one key.
 
-    The oldest entries are dropped beyond ``max_rows`` and ``max_likelihoods``; pickling drops
-    them all.
+    The oldest entries are dropped beyond ``max_rows`` and ``max_likelihoods`` (both >= 1);
+    pickling drops them all.
     """
 
     def __init__(self, max_rows: int = 4096, max_likelihoods: int = 32) -> None:
+        for name, v in (("max_rows", max_rows), ("max_likelihoods", max_likelihoods)):
+            if isinstance(v, bool) or int(v) != v or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
         self.max_rows = int(max_rows)
         self.max_likelihoods = int(max_likelihoods)
         self._clear()
@@ -124,6 +130,8 @@ class ModelMemo:
         counts[key[0]] = counts.get(key[0], 0) + 1
         if lik is None:
             lik = compute()
+            if lik.base is not None:  # a view would keep the whole work buffer alive
+                lik = lik.copy()
             lik.flags.writeable = False
             self._likelihoods[key] = lik
             if len(self._likelihoods) > self.max_likelihoods:
@@ -231,18 +239,23 @@ class Estimator:
         batch = sorted(new, key=lambda m: m.key)
         keys = tuple(m.key for m in batch)
         q = np.array([m.position for m in batch], dtype=np.float64)
-        z = np.array([m.z for m in batch], dtype=np.int64)
-        f = np.array([m.f for m in batch], dtype=np.int64)
+        z = np.array([m.z for m in batch])
+        f = np.array([m.f for m in batch])
+        for name, v in (("z", z), ("f", f)):
+            if not np.all((v == 0) | (v == 1)):
+                bad = sorted(set(v.tolist()) - {0, 1})
+                raise ValueError(f"measurement {name} must be 0 or 1, got {bad}")
         c = self.config
-        # the model rows come from cell_average and the readings are 0/1: no re-validation
+        # the model rows come from cell_average and the readings are checked: the likelihoods
+        # skip their own validation.  The keys name everything the likelihoods depend on.
         self.hazards.update(self._memo.likelihood(
-            ("hazards", self.hazard_grid.structure, keys),
+            ("hazards", self._failure, c.p_f, c.max_hazards, self.hazard_grid.structure, keys),
             lambda: rfs.joint_survival_likelihood(self.hazards.sets, self.alpha(q), f, c.p_f,
                                                   check=False)))
         working = f == 0
         if working.any():
             self.targets.update(self._memo.likelihood(
-                ("targets", self.tree.structure, keys),
+                ("targets", self._sensor, c.p_fp, c.max_targets, self.tree.structure, keys),
                 lambda: rfs.joint_detection_likelihood(self.targets.sets, self.mu(q[working]),
                                                        z[working], c.p_fp, check=False)))
         h1 = self.entropy()

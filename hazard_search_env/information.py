@@ -70,7 +70,6 @@ from math import comb
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.special import entr
 
 from . import rfs
 from ._validation import as_float_array, check_probability_array, check_scalar
@@ -438,7 +437,8 @@ def _set_products(sets: np.ndarray, values: np.ndarray) -> np.ndarray:
 def _binary_entropy(p: np.ndarray) -> np.ndarray:
     """``h(p) = -p log p - (1 - p) log(1 - p)`` in nats, with ``0 log 0 = 0``.
 
-    The same values as ``entr(p) + entr(1 - p)`` (scipy), at about a third of the cost.
+    ``entr(p) + entr(1 - p)`` (scipy) up to the last bit of the logarithm, at about a third
+    of the cost.
     """
     q = 1.0 - p
     a = p * _xlogx_terms(p)
@@ -917,7 +917,7 @@ def single_robot_information(
     ``alpha_i (m_H,)`` are robot ``i``'s rows.
     ``check=False`` skips validation, for callers passing a distribution's own sets and
     probabilities with rows from :func:`~hazard_search_env.models.cell_average` (the result
-    is the same).
+    is the same up to rounding).
     """
     if check:
         mu_i = as_float_array("mu_i", mu_i, ndim=1)
@@ -950,6 +950,6 @@ def single_robot_information(
         miss = rfs.joint_detection_likelihood(ts, mu_i[None], no, p_fp, check=False)
     p1 = survive * (1.0 - miss)
     pz = float(phi @ p1)
-    h_z = float(entr(pz) + entr(1.0 - pz))
+    h_z = float(_binary_entropy(np.array([pz]))[0])
     h_z_given_x = float(phi @ _binary_entropy(p1))
     return max(h_z - h_z_given_x, 0.0)

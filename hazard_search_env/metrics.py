@@ -51,14 +51,7 @@ def ospa(x, y, c: float = 10.0, p: float = 1.0) -> float:
 
     with ``d^(c) = min(c, d)``; 0 when both sets are empty and ``c`` when exactly one is.
     """
-    x, y, c, p = _prepare(x, y, c, p)
-    n, m = len(x), len(y)
-    if m == 0:
-        return 0.0
-    if n == 0:
-        return c
-    total = _assignment(x, y, c, p) + c**p * (m - n)
-    return float((total / m) ** (1.0 / p))
+    return ospa_and_gospa(x, y, c, p)[0]
 
 
 def gospa(x, y, c: float = 10.0, p: float = 1.0) -> float:
@@ -71,10 +64,7 @@ def gospa(x, y, c: float = 10.0, p: float = 1.0) -> float:
 
     which equals localization error plus ``c^p / 2`` per missed or false target.
     """
-    x, y, c, p = _prepare(x, y, c, p)
-    n, m = len(x), len(y)
-    total = (_assignment(x, y, c, p) if n > 0 else 0.0) + 0.5 * c**p * (m - n)
-    return float(total ** (1.0 / p))
+    return ospa_and_gospa(x, y, c, p)[1]
 
 
 def ospa_and_gospa(x, y, c: float = 10.0, p: float = 1.0) -> tuple[float, float]:

@@ -131,7 +131,7 @@ class CellSamples:
 
     @cached_property
     def counts(self) -> np.ndarray:
-        """Number of sample points per cell, ``(m,)``."""
+        """Number of sample points per cell, ``(m,)`` (cached, read-only)."""
         return _readonly(np.diff(self.offsets))
 
     @cached_property

@@ -119,7 +119,10 @@ class PixelGrid:
         """Pixel column edges ``x0, x1 (nx,)`` and row edges ``y0, y1 (ny,)``."""
         x0 = self.origin[0] + np.arange(self.shape[0]) * self.size[0]
         y0 = self.origin[1] + np.arange(self.shape[1]) * self.size[1]
-        return x0, x0 + self.size[0], y0, y0 + self.size[1]
+        edges = (x0, x0 + self.size[0], y0, y0 + self.size[1])
+        for e in edges:
+            e.flags.writeable = False
+        return edges
 
     def bounds(self) -> np.ndarray:
         """``(nx * ny, 4)`` pixel bounds, equal to :func:`pixel_bounds` of the same grid."""
@@ -135,7 +138,8 @@ class PixelGrid:
         return (out_x[:, None] | out_y[None, :]).ravel()
 
     def spread(self, leaf_bounds: np.ndarray, occupancy: np.ndarray) -> np.ndarray:
-        """:func:`spread_over_pixels` on this grid, through the separable overlaps.
+        """:func:`spread_over_pixels` on this grid, through the separable overlaps (equal up to
+        rounding: the sums run in a different order).
 
         The overlap of pixel ``(ix, iy)`` with leaf ``j`` is ``ox[ix, j] oy[iy, j]``, the
         overlaps of its column and its row, so the raster is the ``(nx, ny)`` matrix product
@@ -175,6 +179,8 @@ class PixelGrid:
         ox, oy = self._overlaps(lb)
         overlap = (ox[:, None, :] * oy[None, :, :]).reshape(-1, lb.shape[0])
         area = (lb[:, 2] - lb[:, 0]) * (lb[:, 3] - lb[:, 1])
+        for a in (overlap, area):
+            a.flags.writeable = False
         return Spreader(overlap, area)
 
 

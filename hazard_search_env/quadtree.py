@@ -67,7 +67,7 @@ class Quadtree:
         self._samples: CellSamples | None = None
         self._bounds: np.ndarray | None = None
         self._structure: tuple | None = None
-        self._groups: list[list[int]] | None = None
+        self._groups: tuple[tuple[int, ...], ...] | None = None
 
     # ---- geometry ---------------------------------------------------------------------------
     @property
@@ -186,10 +186,10 @@ class Quadtree:
 
     def sibling_groups(self) -> list[list[int]]:
         """Labels of every complete group of four sibling leaves (candidates for merging);
-        cached between structure changes (read-only)."""
+        found once per structure change, returned as a fresh list."""
         if self._groups is None:
-            self._groups = self._find_sibling_groups()
-        return self._groups
+            self._groups = tuple(tuple(g) for g in self._find_sibling_groups())
+        return [list(g) for g in self._groups]
 
     def _find_sibling_groups(self) -> list[list[int]]:
         index = {k: n for n, k in enumerate(self.leaves)}

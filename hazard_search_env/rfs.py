@@ -28,6 +28,7 @@ from __future__ import annotations
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
+from functools import cached_property
 from math import comb
 
 import numpy as np
@@ -105,15 +106,45 @@ class _Enumeration:
     offsets: np.ndarray
     sizes: np.ndarray
     plan: tuple
-    columns: np.ndarray  # sets.T, contiguous: the label columns that :func:`_log_sums` gathers
-    incidence: scipy.sparse.csr_array  # (m, S), 1 where label j is in set r
+
+    @cached_property
+    def columns(self) -> np.ndarray:
+        """``sets.T``, contiguous: the label columns that :func:`_log_sums` gathers (built on
+        first use, read-only)."""
+        cols = np.ascontiguousarray(self.sets.T)
+        cols.setflags(write=False)
+        return cols
+
+    @cached_property
+    def incidence(self) -> scipy.sparse.csr_array:
+        """The ``(m, S)`` 0/1 matrix of ``j in sets[r]``, CSR with each row's sets ascending
+        (built on first use).
+
+        ``incidence @ probs`` sums each label's sets in row order, the order in which
+        ``bincount(sets.ravel() + 1, weights=repeat(probs, k))`` adds them, so the two agree
+        bit for bit; the sparse product is several times faster.  Built as the transpose of the
+        ``(S, m)`` matrix, whose CSR arrays are the sets themselves.
+        """
+        valid = self.sets >= 0
+        indptr = np.zeros(self.sets.shape[0] + 1, dtype=np.int64)
+        np.cumsum(valid.sum(axis=1), out=indptr[1:])
+        by_set = scipy.sparse.csr_array(
+            (np.ones(int(indptr[-1])), self.sets[valid], indptr),
+            shape=(self.sets.shape[0], self.m))
+        by_label = by_set.tocsc()  # a counting sort: each column's rows stay ascending
+        return scipy.sparse.csr_array((by_label.data, by_label.indices, by_label.indptr),
+                                      shape=(self.m, self.sets.shape[0]))
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the arrays (what the cache budget counts)."""
-        inc = self.incidence
-        return sum(a.nbytes for a in (self.sets, self.sizes, self.columns, inc.data,
-                                      inc.indices, inc.indptr))
+        """Bytes held by the arrays built so far (what the cache budget counts)."""
+        arrays = [self.sets, self.sizes]
+        if "columns" in self.__dict__:
+            arrays.append(self.columns)
+        if "incidence" in self.__dict__:
+            inc = self.incidence
+            arrays += [inc.data, inc.indices, inc.indptr]
+        return sum(a.nbytes for a in arrays)
 
 
 # Enumerations are cached: a strong LRU bounded in bytes, plus weak maps that keep one array per
@@ -157,34 +188,11 @@ def _enumeration(m: int, k: int) -> _Enumeration:
     sizes = np.repeat(np.arange(k + 1, dtype=np.intp), sizes_count)
     for arr in (sets, sizes, offsets):
         arr.setflags(write=False)
-    columns = np.ascontiguousarray(sets.T)
-    columns.setflags(write=False)
-    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan), columns, _incidence(sets, m))
+    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan))
     _ALIVE_BY_KEY[key] = entry
     _ALIVE_BY_ID[id(sets)] = entry
     _remember(entry)
     return entry
-
-
-def _incidence(sets: np.ndarray, m: int) -> scipy.sparse.csr_array:
-    """The ``(m, S)`` 0/1 matrix of ``j in sets[r]``, CSR with each row's sets ascending.
-
-    ``incidence @ probs`` sums each label's sets in row order, the order in which
-    ``bincount(sets.ravel() + 1, weights=repeat(probs, k))`` adds them, so the two agree bit for
-    bit; the sparse product is several times faster.
-    """
-    rows = np.repeat(np.arange(sets.shape[0], dtype=np.int64), sets.shape[1])
-    labels = sets.ravel()
-    valid = labels >= 0
-    order = np.argsort(labels[valid], kind="stable")  # by label, then by set
-    cols = rows[valid][order]
-    indptr = np.zeros(m + 1, dtype=np.int64)
-    np.cumsum(np.bincount(labels[valid], minlength=m), out=indptr[1:])
-    index_dtype = np.int32 if sets.shape[0] < 2**31 else np.int64
-    return scipy.sparse.csr_array(
-        (np.ones(cols.size), cols.astype(index_dtype), indptr.astype(index_dtype)),
-        shape=(m, sets.shape[0]),
-    )
 
 
 def _remember(entry: _Enumeration) -> None:
@@ -359,7 +367,7 @@ def _projection_rows(sets: np.ndarray, m: int, k: int, cells: np.ndarray):
 
 def _canonical_projection(m: int, k: int, cells: np.ndarray):
     """:func:`_projection_rows` of ``enumerate_sets(m, k)``, cached (checked ``cells``)."""
-    key = (m, k, cells.tobytes())
+    key = (m, k, np.asarray(cells, dtype=np.intp).tobytes())
     hit = _PROJECTIONS.get(key)
     if hit is not None:
         return hit
@@ -440,7 +448,8 @@ def _log_sums(sets: np.ndarray, tables: np.ndarray, init: np.ndarray | None = No
     enumeration (``_Enumeration.plan``): about ``m k`` contiguous slice additions that touch every
     output once, with no gather.  That costs one numpy call per slice, so where the gather is
     cheaper (few sets, e.g. the 8 x 8 hazard grid at ``k = 2``) the label columns are gathered
-    instead, last label first: the plan adds ``tables[c, a_0]`` last, so both give the same bits.
+    instead, last label first: the plan adds ``tables[c, a_0]`` last, so both give the same bits
+    (up to the sign of a zero sum).
     On any other array a padded table is gathered.
     """
     n_col, m = tables.shape
@@ -1080,9 +1089,7 @@ class RFSDistribution:
 
     def _projection(self, cells):
         arr = self._check_labels("cells", cells)
-        if _canonical_of(self.sets) is not None:
-            return _canonical_projection(self.n_cells, self.max_size, arr)
-        return _projection_rows(self.sets, self.n_cells, self.max_size, arr)
+        return _canonical_projection(self.n_cells, self.max_size, arr)
 
     def projection_index(self, cells) -> np.ndarray:
         """Row map ``X -> X ∩ F`` of the projection onto ``cells`` (eq. 13), shape ``(S,)``.
@@ -1100,9 +1107,9 @@ class RFSDistribution:
         ``phi(V) = sum_{X : X ∩ F = V} phi(X)``, over the labels ``cells[i] -> i`` with
         ``max_size = min(self.max_size, len(cells))``.  Returns a new distribution.
         """
-        idx, f_m, f_k = self._projection(cells)
-        probs = np.bincount(idx, weights=self.probs, minlength=n_sets(f_m, f_k))
-        return RFSDistribution._from_canonical(f_m, f_k, probs)
+        sets, probs = project_probs(self.sets, self.probs, self._check_labels("cells", cells),
+                                    check=False)
+        return RFSDistribution._from_canonical(len(cells), sets.shape[1], probs)
 
     # -- statistics (eq. 14) ------------------------------------------------------------------
     def occupancy(self) -> np.ndarray:
@@ -1110,12 +1117,8 @@ class RFSDistribution:
         k = self.max_size
         if k == 0 or self.n_cells == 0:
             return np.zeros(self.n_cells)
-        entry = _canonical_of(self.sets)
-        if entry is not None:
-            return entry.incidence @ self.probs
-        w = np.repeat(self.probs, k)  # each set's probability once per label slot
-        occ = np.bincount(self.sets.ravel() + 1, weights=w, minlength=self.n_cells + 1)
-        return occ[1:]
+        # a distribution's sets are the canonical enumeration of its (m, k)
+        return _enumeration(self.n_cells, k).incidence @ self.probs
 
     def cardinality(self) -> np.ndarray:
         """``P(|X| = n)`` for ``n = 0..max_size``, shape ``(max_size + 1,)`` (Sec. III)."""

@@ -142,3 +142,25 @@ def test_same_measurements_in_any_order_give_bit_identical_beliefs():
     c = Estimator(CFG)  # its own memo: computed afresh, same bits
     c.incorporate(sorted(ms, key=lambda m: m.key[::-1]))
     np.testing.assert_array_equal(a.targets.probs, c.targets.probs)
+
+
+def test_shared_memo_keeps_configs_apart_and_readings_are_checked():
+    from hazard_search_env.estimator import ModelMemo
+
+    ms = readings(6, seed=2)
+    memo = ModelMemo()
+    cfg_b = CFG.replace(p_fp=0.4)
+    a, b = Estimator(CFG, memo), Estimator(cfg_b, memo)
+    a.incorporate(ms)
+    b.incorporate(ms)
+    alone = Estimator(cfg_b)
+    alone.incorporate(ms)
+    np.testing.assert_array_equal(b.targets.probs, alone.targets.probs)
+    assert not np.array_equal(a.targets.probs, b.targets.probs)
+    bad = Measurement((9, 0, 0), (1.0, 1.0), 2, 0)
+    with pytest.raises(ValueError, match="z must be 0 or 1"):
+        Estimator(CFG).incorporate([bad])
+    with pytest.raises(ValueError, match="f must be 0 or 1"):
+        Estimator(CFG).incorporate([Measurement((9, 0, 0), (1.0, 1.0), 0, -1)])
+    with pytest.raises(ValueError, match="max_rows"):
+        ModelMemo(max_rows=0)

@@ -38,6 +38,8 @@ def test_split_then_merge_restores_geometry():
     before = sorted(t.leaves)
     kids = t.split(3)
     assert t.sibling_groups() == [kids]
+    t.sibling_groups()[0].append(99)  # callers get a fresh list; the cache is unchanged
+    assert t.sibling_groups() == [kids]
     t.merge(kids)
     assert sorted(t.leaves) == before
     assert t.leaves[-1] == (0, 3, 0)
