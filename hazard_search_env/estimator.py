@@ -239,12 +239,12 @@ class Estimator:
         batch = sorted(new, key=lambda m: m.key)
         keys = tuple(m.key for m in batch)
         q = np.array([m.position for m in batch], dtype=np.float64)
-        z = np.array([m.z for m in batch])
-        f = np.array([m.f for m in batch])
-        for name, v in (("z", z), ("f", f)):
-            if not np.all((v == 0) | (v == 1)):
-                bad = sorted(set(v.tolist()) - {0, 1})
-                raise ValueError(f"measurement {name} must be 0 or 1, got {bad}")
+        for name in ("z", "f"):
+            bad = {getattr(m, name) for m in batch} - {0, 1}
+            if bad:
+                raise ValueError(f"measurement {name} must be 0 or 1, got {sorted(bad, key=repr)}")
+        z = np.array([m.z for m in batch], dtype=np.int64)
+        f = np.array([m.f for m in batch], dtype=np.int64)
         c = self.config
         # the model rows come from cell_average and the readings are checked: the likelihoods
         # skip their own validation.  The keys name everything the likelihoods depend on.
