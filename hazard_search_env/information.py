@@ -898,7 +898,7 @@ def single_robot_information(
     target_sets, target_probs, hazard_sets, hazard_probs, mu_i, alpha_i, *, p_fp, p_f,
     check: bool = True,
 ) -> float:
-    """``I[X; z_i]`` of one robot's reading (eqs. 6, 15), without projecting the beliefs.
+    """``I[X; z_i]`` of one robot's reading (eqs. 6, 15), linear in the number of sets.
 
     For one robot the hazards enter only through ``P(f_i = 0) = sum_W psi(W) (1 - p_f) b_i(W)``
     and, with ``a_i(X) = prod_{j in X} (1 - mu_ij)``,
