@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import unwrap
+from .base import views_for
 
 __all__ = ["RandomPolicy", "LawnmowerPolicy"]
 
@@ -20,7 +20,7 @@ class RandomPolicy:
     def reset(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def act(self, env, observations):
+    def act(self, views, observations):
         return {a: self.rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in sorted(observations)}
 
 
@@ -43,8 +43,7 @@ class LawnmowerPolicy:
     def reset(self, seed: int | None = None) -> None:
         self._routes = None
 
-    def _build(self, env) -> None:
-        cfg = env.config
+    def _build(self, cfg) -> None:
         n = cfg.n_robots
         spacing = self.lane_spacing or 2.0 * cfg.sensor_sigma
         self._routes = []
@@ -60,16 +59,17 @@ class LawnmowerPolicy:
             self._routes.append(np.array(pts))
         self._next = [0] * n
 
-    def act(self, env, observations):
-        env = unwrap(env)
-        if self._routes is None:
-            self._build(env)
+    def act(self, views, observations):
+        views = views_for(views, observations)
         out = {}
         for agent in observations:
-            i = env.agent_name_mapping[agent]
-            q = env.world.positions[i]
+            v = views[agent]
+            if self._routes is None:
+                self._build(v.config)
+            i = v.index
+            q = v.position
             route = self._routes[i]
-            while np.linalg.norm(route[self._next[i]] - q) < 0.5 * env.config.step_size:
+            while np.linalg.norm(route[self._next[i]] - q) < 0.5 * v.config.step_size:
                 self._next[i] = (self._next[i] + 1) % len(route)
             d = route[self._next[i]] - q
             out[agent] = (d / max(np.linalg.norm(d), 1e-12)).astype(np.float32)

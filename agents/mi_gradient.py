@@ -1,10 +1,12 @@
 """The paper's controller as the reference policy: follow the analytic MI gradient (eq. 23).
 
-Robot ``i`` computes its own control from its own belief (``env.estimators[i]``), its own position
-and the positions of the robots it currently knows of (within ``R_c``): the gradient of
-``I[V_C, Z_C]`` with respect to ``q_i`` under the selected approximation (``"ff"`` by default,
-Alg. 2, or ``"full"``, ``"sn"``, ``"pw"``, ``"fi"``), through the same information code the env's
-reward uses (:mod:`hazard_search_env.information`).  The action ``g / (|g| + eps)`` makes the env
+Robot ``i`` computes its own control from its read-only view (``env.view(agent)``): its own
+belief, its own position and the positions of the robots it currently knows of (within
+``R_c``).  The control is the gradient of ``I[V_C, Z_C]`` with respect to ``q_i`` under the
+selected approximation (the config's ``approximation`` unless a method is given: ``"ff"`` by
+default, Alg. 2, or ``"full"``, ``"sn"``, ``"pw"``, ``"fi"``), asked of the belief
+(:meth:`~hazard_search_env.belief.Belief.information_gradient`), which uses the same information
+code as the env's reward.  The action ``g / (|g| + eps)`` makes the env
 move the robot by ``k g / (|g| + eps)``, exactly eq. 23.  Hazard avoidance comes only from the
 model: a failed sensor gives no information, so the gradient points away from likely hazards.
 
@@ -43,8 +45,10 @@ from scipy.sparse.csgraph import dijkstra
 
 from hazard_search_env import information
 from hazard_search_env.comms import disk_adjacency
+from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.views import RobotView
 
-from .base import unwrap
+from .base import views_for
 
 __all__ = ["MIGradientPolicy"]
 
@@ -59,8 +63,9 @@ class MIGradientPolicy:
 
     Parameters
     ----------
-    method : str
-        The approximation of Sec. VI used for each robot's gradient (default ``"ff"``).
+    method : str, optional
+        The approximation of Sec. VI used for each robot's gradient; default: the env config's
+        ``approximation`` (``"ff"`` unless changed).
     grad_tol : float
         Gradient norm (nats / m) below which the robot is at a critical point.
     mi_tol : float
@@ -77,14 +82,14 @@ class MIGradientPolicy:
         Lattice spacing of the critical-point planner in metres.
     """
 
-    def __init__(self, method: str = "ff", grad_tol: float = 1e-4, mi_tol: float = 0.01,
+    def __init__(self, method: str | None = None, grad_tol: float = 1e-4, mi_tol: float = 0.01,
                  resume_factor: float = 2.0, distance_weight: float = 0.02,
                  risk_weight: float = 20.0, resolved_entropy: float = 0.05,
                  planner_spacing: float = 1.0) -> None:
-        if method not in information.METHODS:
+        if method is not None and method not in information.METHODS:
             raise ValueError(f"method must be one of {information.METHODS}, got {method!r}")
         self.method = method
-        self.name = f"mi_gradient:{method}"
+        self.name = "mi_gradient" if method is None else f"mi_gradient:{method}"
         self.grad_tol = float(grad_tol)
         self.mi_tol = float(mi_tol)
         self.resume_factor = float(resume_factor)
@@ -94,43 +99,19 @@ class MIGradientPolicy:
         self.planner_spacing = float(planner_spacing)
         self._lattice: tuple | None = None
         self.last_mode: dict[str, str] = {}
-        self.clique_sizes: list[int] = []
-        self.clique_cut: list[bool] = []
 
     def reset(self, seed: int | None = None) -> None:  # deterministic policy
         self.last_mode = {}
-        self.clique_sizes = []
-        self.clique_cut = []
 
-    def gradient(self, env, i: int) -> tuple[np.ndarray, float]:
-        """Robot ``i``'s MI gradient ``(2,)`` and the information ``I[X; z_i]`` at its position."""
-        env = unwrap(env)
-        cfg = env.config
-        e = env.estimators[i]
-        robots = np.concatenate([[i], env.known_robots(i)]).astype(np.intp)
-        q = env.world.positions[robots]
-        mu, dmu = e.mu_and_gradient(q)
-        alpha, dalpha = e.alpha_and_gradient(q)
-        adj = disk_adjacency(q, cfg.comm_radius)
-        args = (e.targets.sets, e.targets.probs, e.hazards.sets, e.hazards.probs)
-        g = information.approximate_gradient(
-            self.method, 0, *args, mu, alpha, dmu, dalpha, adjacency=adj,
-            p_fp=cfg.p_fp, p_f=cfg.p_f)
-        mi_here = information.single_robot_information(*args, mu[0], alpha[0], p_fp=cfg.p_fp,
-                                                       p_f=cfg.p_f)
-        if self.method == "ff":
-            self._record_cut(env, i, robots, mu > 0, adj)
-        return g, mi_here
+    def method_for(self, config: HazardSearchConfig) -> str:
+        """The approximation used: the one given, else ``config.approximation``."""
+        return config.approximation if self.method is None else self.method
 
-    def _record_cut(self, env, i: int, robots: np.ndarray, fp_known, adj_known) -> None:
-        """Statistics only (ground truth, not used for control): is robot ``i``'s FF clique
-        smaller than its clique in the footprint-overlap graph of the whole team with unlimited
-        communication?  That happens when ``R_c`` cuts an overlap edge or hides a chain."""
-        used = set(robots[information.clique_of(0, fp_known, adj_known)].tolist())
-        fp_all = env.estimators[i].mu(env.world.positions) > 0
-        uncut = set(information.clique_of(i, fp_all, None).tolist())
-        self.clique_sizes.append(len(used))
-        self.clique_cut.append(uncut != used)
+    def gradient(self, view: RobotView) -> tuple[np.ndarray, float]:
+        """The robot's MI gradient ``(2,)`` and the information ``I[X; z_i]`` at its position."""
+        q = view.team_positions  # the robot, then the robots it knows of
+        adj = disk_adjacency(q, view.config.comm_radius)
+        return view.belief.information_gradient(q, self.method_for(view.config), adjacency=adj)
 
     def _lattice_for(self, cfg):
         key = (cfg.width, cfg.height, self.planner_spacing)
@@ -153,10 +134,10 @@ class MIGradientPolicy:
             self._lattice = (key, nodes, src, dst, length, (nx, ny))
         return self._lattice
 
-    def _fallback(self, env, i: int) -> np.ndarray:
-        cfg = env.config
-        e = env.estimators[i]
-        q = env.world.positions[i]
+    def _fallback(self, view: RobotView) -> np.ndarray:
+        cfg = view.config
+        e = view.belief
+        q = view.position
         _, nodes, src, dst, length, (nx, ny) = self._lattice_for(cfg)
         alpha = e.alpha(nodes)  # (N, m_H)
         log_s = np.log1p(-cfg.p_f) + np.log1p(-alpha * e.hazard_occupancy()).sum(axis=1)
@@ -167,7 +148,7 @@ class MIGradientPolicy:
                             np.concatenate([dst, src]))), shape=(n, n)).tocsr()
         start = int(np.argmin(np.linalg.norm(nodes - q, axis=1)))
         cost, pred = dijkstra(graph, indices=start, return_predecessors=True)
-        centers = e.tree.centers
+        centers = e.target_centers
         h = _binary_entropy(e.target_occupancy())
         if h.max() >= self.resolved_entropy:
             goal_nodes = np.argmin(np.linalg.norm(centers[:, None] - nodes[None], axis=-1), axis=1)
@@ -175,7 +156,7 @@ class MIGradientPolicy:
             node, target = int(goal_nodes[best]), centers[best]
         else:  # coverage: the least observed place, not too far
             seen = np.array([m_.position for m_ in e.log], dtype=np.float64).reshape(-1, 2)
-            exposure = e._sensor(nodes, seen).sum(axis=1) if len(seen) else np.zeros(n)
+            exposure = cfg.sensor_model(nodes, seen).sum(axis=1) if len(seen) else np.zeros(n)
             node = int(np.argmin(exposure + self.distance_weight * cost))
             target = nodes[node]
         path = [node]
@@ -187,21 +168,20 @@ class MIGradientPolicy:
         norm = np.linalg.norm(d)
         return d / norm if norm > 1e-9 else np.zeros(2)
 
-    def act(self, env, observations) -> dict[str, np.ndarray]:
-        env = unwrap(env)
-        eps = env.config.epsilon
+    def act(self, views, observations) -> dict[str, np.ndarray]:
+        views = views_for(views, observations)
         out = {}
         for agent in observations:
-            i = env.agent_name_mapping[agent]
-            g, mi_here = self.gradient(env, i)
+            view = views[agent]
+            g, mi_here = self.gradient(view)
             norm = float(np.linalg.norm(g))
             exploring = self.last_mode.get(agent) == "explore"
             tol = self.mi_tol * (self.resume_factor if exploring else 1.0)
             if norm < self.grad_tol or mi_here < tol:
-                a = self._fallback(env, i)
+                a = self._fallback(view)
                 self.last_mode[agent] = "explore"
             else:
-                a = g / (norm + eps)  # eq. 23: the env moves k * a
+                a = g / (norm + view.config.epsilon)  # eq. 23: the env moves k * a
                 self.last_mode[agent] = "gradient"
             out[agent] = a.astype(np.float32)
         return out

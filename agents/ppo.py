@@ -45,7 +45,7 @@ from torch import nn
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.observation import ObservationLayout
 
-from .base import unwrap
+from .base import config_of
 
 __all__ = [
     "ParallelEnvVecEnv",
@@ -314,7 +314,7 @@ class PPOPolicy:
         self.epsilon = float(epsilon)
         self.config = config
         self.name = name
-        self._checked: set[int] = set()
+        self._checked: set[HazardSearchConfig] = set()
 
     @classmethod
     def from_vecnormalize(cls, model, vecnormalize, config=None, name: str = "ppo") -> PPOPolicy:
@@ -359,26 +359,28 @@ class PPOPolicy:
         z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
-    def _check(self, env, size: int) -> None:
+    def _check(self, views, size: int) -> None:
         expected = self.model.observation_space.shape[0]
         if size != expected:
             raise ValueError(f"observation size {size} does not match the model's {expected}; "
                              "evaluate on the config it was trained on (see its config.json)")
-        env = unwrap(env) if env is not None else None
-        if env is None or self.config is None or id(env.config) in self._checked:
+        config = config_of(views)
+        if config is None or self.config is None or config in self._checked:
             return
-        self._checked.add(id(env.config))
-        diff = [f for f in OBS_FIELDS if getattr(env.config, f) != getattr(self.config, f)]
+        self._checked.add(config)
+        diff = [f for f in OBS_FIELDS if getattr(config, f) != getattr(self.config, f)]
         if diff:
             warnings.warn(f"{self.name}: env config differs from the training config in {diff}",
                           stacklevel=3)
 
-    def act(self, env, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def act(self, views, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Actions from the observations alone (``views``, or an env, only name the config for
+        the check against the training config)."""
         agents = sorted(observations)
         if not agents:
             return {}
         obs = np.stack([np.asarray(observations[a], dtype=np.float32) for a in agents])
-        self._check(env, obs.shape[1])
+        self._check(views, obs.shape[1])
         actions, _ = self.model.predict(self.normalize(obs), deterministic=True)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
         return {a: actions[i] for i, a in enumerate(agents)}

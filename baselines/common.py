@@ -11,18 +11,22 @@ import numpy as np
 
 from agents.heuristics import LawnmowerPolicy, RandomPolicy
 from agents.mi_gradient import MIGradientPolicy
+from hazard_search_env import information
+from hazard_search_env.comms import disk_adjacency
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.views import RobotView
 
-__all__ = ["make_policy", "parse_overrides", "EpisodeResult", "run_episode"]
+__all__ = ["make_policy", "parse_overrides", "EpisodeResult", "run_episode", "ff_clique_cut"]
 
 
 def make_policy(spec: str):
-    """Build a policy from ``name[:param]``: ``mi_gradient[:ff|full|sn|pw|fi]``, ``random``,
-    ``lawnmower``, ``ppo:DIR`` (a model saved by ``baselines.train_ppo``)."""
+    """Build a policy from ``name[:param]``: ``mi_gradient[:ff|full|sn|pw|fi]`` (without a
+    method: the config's ``approximation``), ``random``, ``lawnmower``, ``ppo:DIR`` (a model
+    saved by ``baselines.train_ppo``)."""
     name, _, param = spec.partition(":")
     if name == "mi_gradient":
-        return MIGradientPolicy(param or "ff")
+        return MIGradientPolicy(param or None)
     if name == "random":
         return RandomPolicy()
     if name == "lawnmower":
@@ -78,21 +82,52 @@ class EpisodeResult:
         return int(hit[0]) if hit.size else None
 
 
+def ff_clique_cut(env: HazardSearchParallelEnv, view: RobotView) -> tuple[int, bool]:
+    """Ground-truth statistics of robot ``view.index``'s FF clique (Alg. 2), for the harness.
+
+    Returns the size of the clique the robot can form (footprints under its own belief, edges
+    within ``R_c`` among the robots it knows of) and whether it differs from its clique in the
+    footprint-overlap graph of the whole team with unlimited communication, which happens when
+    ``R_c`` cuts an overlap edge or hides a chain.  Needs the truth (every robot's position),
+    so it lives here, never in a policy.
+    """
+    i = view.index
+    q = view.team_positions
+    robots = np.concatenate([[i], view.neighbor_indices]).astype(np.intp)
+    fp_known = view.belief.mu(q) > 0
+    adj_known = disk_adjacency(q, view.config.comm_radius)
+    used = set(robots[information.clique_of(0, fp_known, adj_known)].tolist())
+    fp_all = env.beliefs[i].mu(env.world.positions) > 0
+    uncut = set(information.clique_of(i, fp_all, None).tolist())
+    return len(used), uncut != used
+
+
 def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None = None,
                 on_step: Callable | None = None, render_mode: str | None = None,
                 options: dict | None = None) -> tuple[EpisodeResult, HazardSearchParallelEnv]:
-    """Run ``policy`` for ``steps`` (default ``max_cycles``) from ``reset(seed=seed)``."""
+    """Run ``policy`` for ``steps`` (default ``max_cycles``) from ``reset(seed=seed)``.
+
+    The policy gets each robot's read-only view (``env.view``), never the env.  For the
+    reference policy with the FF approximation the harness also records how often the
+    communication range cuts its cliques (:func:`ff_clique_cut`; ``extra["ff_cut_share"]``
+    and ``extra["ff_mean_clique"]``).
+    """
     if steps is not None:
         config = config.replace(max_cycles=int(steps))
     env = HazardSearchParallelEnv(config, render_mode=render_mode)
     t0 = time.perf_counter()
     obs, infos = env.reset(seed=seed, options=options)
     policy.reset(seed)
+    track_ff = isinstance(policy, MIGradientPolicy) and policy.method_for(config) == "ff"
+    cliques: list[tuple[int, bool]] = []
     agents = env.possible_agents
     rows = [[(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"]) for a in agents]]
     t = 0
     while env.agents:
-        actions = policy.act(env, obs)
+        views = {a: env.view(a) for a in obs}
+        if track_ff:
+            cliques.extend(ff_clique_cut(env, views[a]) for a in obs)
+        actions = policy.act(views, obs)
         obs, rew, term, trunc, infos = env.step(actions)
         t += 1
         rows.append([(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"])
@@ -106,7 +141,7 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
         n_true_targets=len(env.world.targets), failures=int(env.world.failures.sum()), steps=t,
         wall_time=time.perf_counter() - t0,
     )
-    if hasattr(policy, "clique_cut") and policy.clique_cut:
-        res.extra["ff_cut_share"] = float(np.mean(policy.clique_cut))
-        res.extra["ff_mean_clique"] = float(np.mean(policy.clique_sizes))
+    if cliques:
+        res.extra["ff_cut_share"] = float(np.mean([cut for _, cut in cliques]))
+        res.extra["ff_mean_clique"] = float(np.mean([size for size, _ in cliques]))
     return res, env

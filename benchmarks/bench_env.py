@@ -2,12 +2,12 @@
 
 Prints, for ``shared_belief`` False and True and 1, 4 and 8 robots, the env steps per second over
 ``--episodes`` whole episodes of ``max_cycles`` steps with uniform random actions (seeded), and
-the steps per second of MPE2's ``simple_spread_v3`` (3 agents, continuous actions) measured
-just before and after each run (their mean), with the ratio; each configuration is measured
-``--repeats`` times and the medians are printed, so that a shared, frequency-scaling machine
-moves both sides of the ratio together.  Target on the default scenario (4 robots,
-decentralized): at least 0.1 times MPE2's steps per second.  ``--profile`` prints a cProfile
-summary of one default episode.
+the steps per second of MPE2's ``simple_spread`` (``simple_spread_v4``, ``_v3`` before mpe2 1.2;
+3 agents, continuous actions) measured just before and after each run (their mean), with the
+ratio.  Each configuration is measured ``--repeats`` times and the medians are printed, so that
+a shared, frequency-scaling machine moves both sides of the ratio together.  Target on the
+default scenario (4 robots, decentralized): at least 0.1 times MPE2's steps per second.
+``--profile`` prints a cProfile summary of one default episode.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_env.py``.
 """
@@ -43,11 +43,19 @@ def run_episodes(make, episodes: int, seed: int = 0) -> tuple[float, int]:
     return time.perf_counter() - t0, steps
 
 
-def mpe_steps_per_second(episodes: int) -> float:
-    from mpe2 import simple_spread_v3
+def simple_spread():
+    """MPE2's ``simple_spread`` module: ``simple_spread_v4`` since mpe2 1.2, ``_v3`` before."""
+    try:
+        from mpe2 import simple_spread_v4 as module
+    except ImportError:
+        from mpe2 import simple_spread_v3 as module
+    return module
 
+
+def mpe_steps_per_second(episodes: int) -> float:
+    spread = simple_spread()
     wall, steps = run_episodes(
-        lambda: simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=25),
+        lambda: spread.parallel_env(N=3, continuous_actions=True, max_cycles=25),
         episodes * 8)
     return steps / wall
 

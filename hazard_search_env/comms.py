@@ -1,4 +1,5 @@
-"""The disk-model communication protocol of Alg. 1 (Sec. II-E).
+"""The disk-model communication protocol of Alg. 1 (Sec. II-E), all of it: contacts, relays of
+each robot's own readings, and failure notices.
 
 Nodes are the robots ``0..n-1`` plus the static base station (node ``n``).  Two nodes within
 ``R_c`` of each other are in contact; at each contact each sends the other its *own* measurements
@@ -16,7 +17,7 @@ import numpy as np
 
 from .world import Measurement
 
-__all__ = ["Communication", "disk_adjacency"]
+__all__ = ["Communication", "disk_adjacency", "disk_neighbors"]
 
 
 def disk_adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
@@ -26,6 +27,14 @@ def disk_adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
     adj = d <= radius
     np.fill_diagonal(adj, False)
     return adj
+
+
+def disk_neighbors(positions: np.ndarray, i: int, radius: float) -> np.ndarray:
+    """Indices of the nodes within ``R_c`` of node ``i`` (row ``i`` of :func:`disk_adjacency`)."""
+    p = np.asarray(positions, dtype=np.float64)
+    near = np.linalg.norm(p - p[i], axis=1) <= radius
+    near[i] = False
+    return np.flatnonzero(near)
 
 
 class Communication:
@@ -70,6 +79,44 @@ class Communication:
         self.last_contact[robot, :] = -1
         self.last_contact[:, robot] = -1
 
+    def route(self, t: int, robot_positions: np.ndarray, base_position, measurements,
+              failed: np.ndarray) -> tuple[np.ndarray, list[list[Measurement]]]:
+        """One step of Alg. 1: who hears what at step ``t``.
+
+        ``measurements[i]`` is robot ``i``'s reading of this step at ``robot_positions[i]``,
+        ``failed (n,)`` marks the robots that failed now.  A working robot keeps its own reading
+        and records it for later contacts; a failed robot's reading (its failure notice, with
+        its last position) reaches the working robots within ``R_c`` and the base station, and
+        its unshared log is lost (:meth:`forget`).  Then the working robots and the base
+        exchange what each has taken since their last contact (:meth:`exchange`; failed robots
+        do not communicate).
+
+        Returns the robots' ``(n, n)`` adjacency of the exchange and, for every node (robots,
+        then the base station), the measurements it receives this step (own reading and
+        notices first, then the exchange's inbox).  Beliefs apply a batch in key order, so
+        the order within a batch does not matter.
+        """
+        n = self.n_robots
+        failed = np.asarray(failed, dtype=bool)
+        nodes = np.vstack([robot_positions, np.asarray(base_position, dtype=np.float64)[None]])
+        near = disk_adjacency(nodes, self.radius)
+        batches: list[list[Measurement]] = [[] for _ in range(n + 1)]
+        for i in range(n):
+            m = measurements[i]
+            if failed[i]:
+                for j in range(n + 1):  # the base hears every robot's heartbeat
+                    if j != i and (j == n or (not failed[j] and near[i, j])):
+                        batches[j].append(m)
+                self.forget(i)
+            else:
+                batches[i].append(m)
+                self.record(m)
+        active = np.append(~failed, True)
+        adj, inbox = self._exchange(t, near & active[:, None] & active[None, :])
+        for j in range(n + 1):
+            batches[j].extend(inbox[j])
+        return adj[:n, :n], batches
+
     def exchange(self, t: int, node_positions: np.ndarray, active=None
                  ) -> tuple[np.ndarray, list[list]]:
         """Run Alg. 1 at step ``t`` for nodes at ``node_positions (n + 1, 2)``.
@@ -82,6 +129,10 @@ class Communication:
         if active is not None:
             act = np.asarray(active, dtype=bool)
             adj &= act[:, None] & act[None, :]
+        return self._exchange(t, adj)
+
+    def _exchange(self, t: int, adj: np.ndarray) -> tuple[np.ndarray, list[list]]:
+        """:meth:`exchange` over a given node adjacency ``(n + 1, n + 1)``."""
         inbox: list[list[Measurement]] = [[] for _ in range(self.n_robots + 1)]
         for i, j in zip(*np.nonzero(np.triu(adj)), strict=True):
             tau = self.last_contact[i, j]

@@ -10,12 +10,13 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from . import information
-from .comms import Communication
+from .belief import Belief, IncorporateResult
+from .comms import Communication, disk_adjacency, disk_neighbors
 from .config import HazardSearchConfig
-from .estimator import Estimator, IncorporateResult, ModelMemo
+from .estimator import ExactBelief, ModelMemo
 from .metrics import ospa_and_gospa
-from .observation import ObservationLayout, PixelGrid, Spreader
+from .observation import ObservationLayout, PixelGrid
+from .views import ReadOnlyBelief, RobotView
 from .world import Measurement, World
 
 __all__ = ["HazardSearchParallelEnv"]
@@ -71,10 +72,19 @@ class HazardSearchParallelEnv(ParallelEnv):
     ``n_cells``, ``splits``/``merges`` (this step), ``position``, and ``comm_graph`` (the
     step's adjacency over robots, ``(n, n)`` bool).  The truth appears only here.
 
-    ## Beliefs
-    ``env.estimators[i]`` is robot ``i``'s :class:`.Estimator` (``tree``, ``targets``,
-    ``hazard_grid``, ``hazards``, ``log``); ``env.base_estimator`` the base station's; with
-    ``shared_belief=True`` all of them are one team estimator.  Treat them as read-only.
+    ## Beliefs and views
+    ``env.beliefs[i]`` (also ``env.estimators[i]``) is robot ``i``'s belief, a
+    :class:`~.belief.Belief` (today the exact :class:`~.estimator.ExactBelief`: ``tree``,
+    ``targets``, ``hazard_grid``, ``hazards``, ``log``); ``env.base_belief`` (also
+    ``env.base_estimator``) the base station's; with ``shared_belief=True`` all of them are one
+    team belief.  Treat them as read-only.  Policies get ``env.view(agent)``, a read-only
+    :class:`~.views.RobotView` of what that robot knows, never the env.
+
+    ## One step
+    ``step`` runs, in order: move (the actions), reward (the information of each robot's coming
+    reading under its belief before this step's measurements), sense (failures, then
+    detections), communicate (Alg. 1, :meth:`.Communication.route`), incorporate (one batch per
+    belief, then grid adaptation), replace failed robots, observe.
 
     ## Arguments
     ``config`` (a :class:`.HazardSearchConfig`) and/or any of its fields as keyword arguments;
@@ -123,13 +133,26 @@ class HazardSearchParallelEnv(ParallelEnv):
         )
         self._global_grid = PixelGrid((0.0, 0.0), tuple(config.hazard_cell_size),
                                       tuple(config.hazard_cells))
-        self._global_spreaders: dict[tuple, Spreader] = {}
         self._np_random, _ = seeding.np_random(None)
         self._fig = None
         self._viewer = None
         self.world: World | None = None
-        self.estimators: list[Estimator] = []
-        self.base_estimator: Estimator | None = None
+        self.estimators: list[Belief] = []
+        self.base_estimator: Belief | None = None
+
+    # ---- beliefs -----------------------------------------------------------------------------
+    @property
+    def beliefs(self) -> list[Belief]:
+        """Every robot's belief, by index (the same objects as :attr:`estimators`)."""
+        return self.estimators
+
+    @property
+    def base_belief(self) -> Belief | None:
+        """The base station's belief (the same object as :attr:`base_estimator`)."""
+        return self.base_estimator
+
+    def _new_belief(self, memo: ModelMemo) -> Belief:
+        return ExactBelief(self.config, memo)
 
     # ---- spaces ----------------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
@@ -161,17 +184,17 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.comms = Communication(cfg.n_robots, cfg.comm_radius)
         memo = ModelMemo()  # one for every belief: rows and likelihoods are computed once
         if cfg.shared_belief:
-            team = Estimator(cfg, memo)
+            team = self._new_belief(memo)
             self.base_estimator = team
             self.estimators = [team] * cfg.n_robots
         else:
-            self.base_estimator = Estimator(cfg, memo)
-            self.estimators = [Estimator(cfg, memo) for _ in range(cfg.n_robots)]
+            self.base_estimator = self._new_belief(memo)
+            self.estimators = [self._new_belief(memo) for _ in range(cfg.n_robots)]
         self.agents = list(self.possible_agents)
         self.t = 0
         self.birth = np.zeros(cfg.n_robots, dtype=np.int64)
         self.entropy_history: list[list[float]] = [[e.entropy()] for e in self.estimators]
-        self.cells_history: list[list[int]] = [[e.tree.n_leaves] for e in self.estimators]
+        self.cells_history: list[list[int]] = [[e.n_target_cells] for e in self.estimators]
         self._last_adjacency = np.zeros((cfg.n_robots, cfg.n_robots), dtype=bool)
         self._last_metrics = [(np.nan, np.nan)] * cfg.n_robots
         self._step_stats = [IncorporateResult(0, 0.0, 0.0, 0.0, 0, 0)] * cfg.n_robots
@@ -204,40 +227,25 @@ class HazardSearchParallelEnv(ParallelEnv):
         a = self._actions_array(actions)
         cfg = self.config
         world = self.world
-        n = cfg.n_robots
         self.t += 1
         t = self.t
         world.move(a)
         q = world.positions.copy()
         self._prefetch_models(q)
-        # expected information gain under the pre-step beliefs (eq. 6, 15 for one robot)
-        mi = np.array([self.information_gain(i, q[i]) for i in range(n)]) \
-            if cfg.reward_mode == "mi" else np.zeros(n)
+        gain = self._information_gains(q)
         f, z = world.sense()
         failed = f.astype(bool)
         meas = [Measurement((i, int(world.incarnation[i]), t), (float(q[i, 0]), float(q[i, 1])),
-                            int(z[i]), int(f[i])) for i in range(n)]
-        stats = self._communicate_and_update(q, meas, failed)
-        # rewards
-        if cfg.reward_mode == "mi":
-            r = mi.copy()
-        else:
-            r = np.array([s.entropy_before - s.entropy_measured for s in stats])
-            r[failed] = 0.0
-        r -= cfg.failure_penalty * failed
-        if cfg.team_reward:
-            r[:] = r.mean()
-        # replacement at the base station
-        for i in np.flatnonzero(failed):
-            world.replace(int(i))
-            self.birth[i] = t
-            if not cfg.shared_belief:
-                self.estimators[i] = self.base_estimator.copy()
+                            int(z[i]), int(f[i])) for i in range(cfg.n_robots)]
+        batches = self._communicate(q, meas, failed)
+        stats = self._incorporate(batches, failed)
+        r = self._rewards(gain, stats, failed)
+        self._replace(failed)
         self._failed = failed
         self._step_stats = stats
         for i, e in enumerate(self.estimators):
             self.entropy_history[i].append(e.entropy())
-            self.cells_history[i].append(e.tree.n_leaves)
+            self.cells_history[i].append(e.n_target_cells)
         truncated = t >= cfg.max_cycles
         terminated = bool(cfg.terminate_on_confidence
                           and all(e.entropy() < cfg.confidence_entropy for e in self.estimators))
@@ -254,102 +262,108 @@ class HazardSearchParallelEnv(ParallelEnv):
             self.render()
         return obs, rewards, terms, truncs, infos
 
-    def _communicate_and_update(self, q, meas, failed) -> list[IncorporateResult]:
-        """Own readings, failure notices and the Alg. 1 exchange, then one batch per belief."""
+    # ---- the phases of a step ----------------------------------------------------------------
+    def _information_gains(self, q: np.ndarray) -> np.ndarray:
+        """``I[X; z_i]`` at the new positions under the pre-step beliefs (eqs. 6, 15), or zeros
+        when the reward does not use them."""
+        if self.config.reward_mode != "mi":
+            return np.zeros(self.config.n_robots)
+        return np.array([e.information(q[i]) for i, e in enumerate(self.estimators)])
+
+    def _communicate(self, q: np.ndarray, meas: list[Measurement], failed: np.ndarray
+                     ) -> list[list[Measurement]]:
+        """Who hears what this step: Alg. 1 (:meth:`.Communication.route`), or everything for
+        the one team belief under ``shared_belief``.  One batch per node (robots, then the
+        base station); also records the step's communication graph for the infos."""
         cfg = self.config
-        n = cfg.n_robots
         if cfg.shared_belief:
-            res = self.base_estimator.incorporate(meas)
-            self._last_adjacency = self._robot_adjacency(q)
-            return [res] * n
-        nodes = np.vstack([q, np.asarray(cfg.base_station)[None]])
-        dist = np.linalg.norm(nodes[:, None] - nodes[None], axis=-1)
-        batches: list[list[Measurement]] = [[] for _ in range(n + 1)]
-        for i in range(n):
-            if failed[i]:
-                # observed by the nodes within R_c of it and by the base (heartbeat)
-                for j in range(n + 1):
-                    if j != i and not (j < n and failed[j]) and (
-                            dist[i, j] <= cfg.comm_radius or j == n):
-                        batches[j].append(meas[i])
-                self.comms.forget(i)
-            else:
-                batches[i].append(meas[i])
-                self.comms.record(meas[i])
-        # failed robots cannot communicate
-        adj, inbox = self.comms.exchange(self.t, nodes, active=np.append(~failed, True))
-        self._last_adjacency = adj[:n, :n]
+            self._last_adjacency = disk_adjacency(q, cfg.comm_radius)
+            return [[] for _ in range(cfg.n_robots)] + [list(meas)]
+        adj, batches = self.comms.route(self.t, q, cfg.base_station, meas, failed)
+        self._last_adjacency = adj
+        return batches
+
+    def _incorporate(self, batches: list[list[Measurement]], failed: np.ndarray
+                     ) -> list[IncorporateResult]:
+        """One batch per belief (the base station's last); a failed robot's belief is about to
+        be replaced and takes nothing."""
+        n = self.config.n_robots
+        if self.config.shared_belief:
+            return [self.base_estimator.incorporate(batches[n])] * n
         stats = []
         for i in range(n):
             if failed[i]:
                 h = self.estimators[i].entropy()
                 stats.append(IncorporateResult(0, h, h, h, 0, 0))
             else:
-                stats.append(self.estimators[i].incorporate(batches[i] + inbox[i]))
-        self.base_estimator.incorporate(batches[n] + inbox[n])
+                stats.append(self.estimators[i].incorporate(batches[i]))
+        self.base_estimator.incorporate(batches[n])
         return stats
 
-    def _prefetch_models(self, q: np.ndarray) -> None:
-        """Compute this step's ``mu`` and ``alpha`` rows in one call per distinct grid.
+    def _rewards(self, gain: np.ndarray, stats: list[IncorporateResult], failed: np.ndarray
+                 ) -> np.ndarray:
+        """The documented rewards: information gain or realized entropy drop, the failure
+        penalty, and the team mean if asked."""
+        cfg = self.config
+        if cfg.reward_mode == "mi":
+            r = gain.copy()
+        else:
+            r = np.array([s.entropy_before - s.entropy_measured for s in stats])
+            r[failed] = 0.0
+        r -= cfg.failure_penalty * failed
+        if cfg.team_reward:
+            r[:] = r.mean()
+        return r
 
-        Every belief shares the env's :class:`ModelMemo`; the rewards and updates that
-        follow then look the rows up instead of computing them one robot at a time.
+    def _replace(self, failed: np.ndarray) -> None:
+        """A failed robot is replaced at the base station, starting from the base's belief."""
+        for i in np.flatnonzero(failed):
+            self.world.replace(int(i))
+            self.birth[i] = self.t
+            if not self.config.shared_belief:
+                self.estimators[i] = self.base_estimator.copy()
+
+    def _prefetch_models(self, q: np.ndarray) -> None:
+        """Ask every belief for this step's ``mu`` and ``alpha`` rows at once.
+
+        The env's beliefs share one :class:`ModelMemo`, so the rows are computed in one call
+        per distinct grid; the rewards and updates that follow look them up instead of
+        computing them one robot at a time.
         """
         self.base_estimator.alpha(q)  # the hazard grid is the same for every belief
-        seen = set()
-        for e in (*self.estimators, self.base_estimator):
-            if e.tree.structure not in seen:
-                seen.add(e.tree.structure)
-                e.mu(q)
+        for e in dict.fromkeys((*self.estimators, self.base_estimator)):
+            e.mu(q)
 
-    def _robot_adjacency(self, q: np.ndarray) -> np.ndarray:
-        d = np.linalg.norm(q[:, None] - q[None], axis=-1)
-        adj = d <= self.config.comm_radius
-        np.fill_diagonal(adj, False)
-        return adj
-
-    # ---- information -----------------------------------------------------------------------------
+    # ---- information and views ----------------------------------------------------------------
     def information_gain(self, i: int, q=None) -> float:
         """``I[X; z_i]`` at ``q`` (default: robot ``i``'s position) under robot ``i``'s belief."""
-        e = self.estimators[i]
-        q = self.world.positions[i] if q is None else np.asarray(q, dtype=np.float64)
-        q = q.reshape(1, 2)
-        return information.single_robot_information(
-            e.targets.sets, e.targets.probs, e.hazards.sets, e.hazards.probs,
-            e.mu(q)[0], e.alpha(q)[0], p_fp=self.config.p_fp, p_f=self.config.p_f, check=False)
+        if self.world is None:
+            raise RuntimeError("information_gain() called before reset()")
+        q = self.world.positions[i] if q is None else q
+        return self.estimators[i].information(q)
 
     def known_robots(self, i: int) -> np.ndarray:
         """Indices of the other robots robot ``i`` knows of now (within ``R_c``)."""
+        return disk_neighbors(self.world.positions, i, self.config.comm_radius)
+
+    def view(self, agent: str) -> RobotView:
+        """What robot ``agent`` knows now, read-only: the input of a belief-based policy."""
+        if self.world is None:
+            raise RuntimeError("view() called before reset()")
+        i = self._check_agent(agent)
         q = self.world.positions
-        d = np.linalg.norm(q - q[i], axis=1)
-        known = d <= self.config.comm_radius
-        known[i] = False
-        return np.flatnonzero(known)
+        known = self.known_robots(i)
+        position = q[i].copy()
+        others = q[known]
+        for arr in (position, others, known):
+            arr.flags.writeable = False
+        return RobotView(agent=agent, index=i, position=position,
+                         belief=ReadOnlyBelief(self.estimators[i]),
+                         neighbors=tuple(self.possible_agents[j] for j in known),
+                         neighbor_indices=known, neighbor_positions=others, t=self.t,
+                         config=self.config)
 
     # ---- observations, state, infos -------------------------------------------------------------
-    def _belief_maps(self, e: Estimator, grid: PixelGrid) -> list[np.ndarray]:
-        """Target and hazard rasters of belief ``e`` on ``grid``."""
-        return grid.spread_many([e.tree.bounds, e.hazard_grid.bounds],
-                                [e.target_occupancy(), e.hazard_occupancy()])
-
-    def _global_maps(self, e: Estimator) -> tuple[np.ndarray, np.ndarray]:
-        """Coarse maps on the hazard grid's cells (cached with the belief's summaries; the
-        linear maps from leaves to coarse cells are kept per grid structure)."""
-        def compute():
-            tgt = self._global_spreader(e.tree)(e.target_occupancy())
-            haz = self._global_spreader(e.hazard_grid)(e.hazard_occupancy())
-            return tgt, haz
-        return e._cached("global_maps", compute)
-
-    def _global_spreader(self, tree) -> Spreader:
-        spreaders = self._global_spreaders
-        sp = spreaders.get(tree.structure)
-        if sp is None:
-            if len(spreaders) >= 256:
-                del spreaders[next(iter(spreaders))]
-            sp = spreaders[tree.structure] = self._global_grid.spreader(tree.bounds)
-        return sp
-
     def _observe(self, i: int) -> np.ndarray:
         cfg = self.config
         lay = self.observation_layout
@@ -357,7 +371,8 @@ class HazardSearchParallelEnv(ParallelEnv):
         e = self.estimators[i]
         out = np.zeros(lay.size, dtype=np.float32)
         grid = lay.ego_grid(q)
-        tgt, haz = self._belief_maps(e, grid)
+        tgt, haz = grid.spread_many([e.target_bounds, e.hazard_bounds],
+                                    [e.target_occupancy(), e.hazard_occupancy()])
         out[lay["ego_targets"].slice] = tgt
         out[lay["ego_hazards"].slice] = haz
         out[lay["ego_outside"].slice] = grid.centres_outside(cfg.width, cfg.height)
@@ -369,7 +384,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             grid = np.zeros((lay.ego_pixels, lay.ego_pixels), dtype=np.float32)
             np.add.at(grid, (ij[ok, 0], ij[ok, 1]), 1.0)
             out[lay["ego_robots"].slice] = grid.ravel()
-        gt, gh = self._global_maps(e)
+        gt, gh = e.coarse_maps(self._global_grid)
         out[lay["global_targets"].slice] = gt
         out[lay["global_hazards"].slice] = gh
         out[lay["state"].slice] = [q[0] / cfg.width, q[1] / cfg.height, self.t / cfg.max_cycles,
@@ -384,7 +399,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         parts = [q[:, 0] / cfg.width, q[:, 1] / cfg.height,
                  (self.t - self.birth) / cfg.max_cycles, [self.t / cfg.max_cycles]]
         for e in self.estimators:
-            parts.extend(self._global_maps(e))
+            parts.extend(e.coarse_maps(self._global_grid))
         s = np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
         return np.clip(s.astype(np.float32), self.state_space.low, self.state_space.high)
 
@@ -414,7 +429,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             "n_true_targets": len(self.world.targets),
             "failed": bool(self._failed[i]),
             "failures": int(self.world.failures[i]),
-            "n_cells": int(e.tree.n_leaves),
+            "n_cells": int(e.n_target_cells),
             "splits": s.splits,
             "merges": s.merges,
             "position": self.world.positions[i].copy(),

@@ -1,4 +1,8 @@
-"""One robot's belief: target quadtree + target RFS, hazard grid + hazard RFS, measurement log.
+"""The exact belief: target quadtree + target RFS, hazard grid + hazard RFS, measurement log.
+
+:class:`ExactBelief` implements the :class:`~hazard_search_env.belief.Belief` protocol with the
+paper's filters (it is the yardstick any other belief is checked against; ``Estimator`` is its
+older name).
 
 The two filters are independent given the measurements (Theorem 1 of [12], Sec. III), so each is
 updated on its own: the hazard RFS by every measurement's failure status with ``P(f_i | H)``
@@ -15,36 +19,19 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 import numpy as np
 
-from . import rfs
+from . import information, rfs
 from ._validation import as_float_array
+from .belief import IncorporateResult, new_stamp
 from .config import HazardSearchConfig
 from .models import cell_average, cell_average_and_gradient
+from .observation import PixelGrid
 from .quadtree import Quadtree, cells_to_refine
 from .world import Measurement
 
-__all__ = ["Estimator", "IncorporateResult", "ModelMemo"]
-
-
-@dataclass(frozen=True)
-class IncorporateResult:
-    """What one :meth:`Estimator.incorporate` call did.
-
-    ``entropy_before`` and ``entropy_measured`` are the target-set entropies (nats) before and
-    after the Bayes update, both on the grid as it was before adaptation, so their difference is
-    the information the measurements brought and excludes the entropy that refinement or merging
-    creates or removes.  ``entropy_after`` is the entropy after adaptation.
-    """
-
-    n_new: int
-    entropy_before: float
-    entropy_measured: float
-    entropy_after: float
-    splits: int
-    merges: int
+__all__ = ["ExactBelief", "Estimator", "IncorporateResult", "ModelMemo"]
 
 
 class ModelMemo:
@@ -150,8 +137,10 @@ class ModelMemo:
         self._clear()
 
 
-class Estimator:
-    """A robot's (or the base station's, or the team's) belief about targets and hazards.
+class ExactBelief:
+    """A robot's (or the base station's, or the team's) exact belief about targets and hazards.
+
+    Implements :class:`~hazard_search_env.belief.Belief`.
 
     Parameters
     ----------
@@ -167,12 +156,19 @@ class Estimator:
         The adaptive target decomposition; its leaf order is the target label order.
     targets : rfs.RFSDistribution
         ``phi``, the distribution over sets of target cells (at most ``max_targets``).
+        Assigning a new distribution is allowed (it changes :attr:`version`).
     hazard_grid : Quadtree
         The fixed hazard grid (``hazard_cells``); never adapted.
     hazards : rfs.RFSDistribution
         ``psi``, the distribution over sets of hazard cells (at most ``max_hazards``).
     log : list of Measurement
         Everything incorporated, in the order it arrived.
+
+    Notes
+    -----
+    Summaries (occupancies, entropy, estimate, coarse maps) are cached under :attr:`version`,
+    which every state change renews: incorporating, adapting, assigning ``targets`` or
+    ``hazards``, or updating either distribution in place through its methods.
     """
 
     def __init__(self, config: HazardSearchConfig, memo: ModelMemo | None = None) -> None:
@@ -183,22 +179,74 @@ class Estimator:
         hx, hy = c.hazard_cells
         self.hazard_grid = Quadtree(c.width, c.height, c.hazard_cells, min(c.hazard_cell_size),
                                     hx * hy, c.sample_spacing)
-        self.targets = rfs.RFSDistribution.uniform_prior(self.tree.n_leaves, c.max_targets,
-                                                         kind=c.prior)
-        self.hazards = rfs.RFSDistribution.uniform_prior(self.hazard_grid.n_leaves,
-                                                         c.max_hazards, kind=c.prior)
+        self._stamp = new_stamp()
+        self._targets = rfs.RFSDistribution.uniform_prior(self.tree.n_leaves, c.max_targets,
+                                                          kind=c.prior)
+        self._hazards = rfs.RFSDistribution.uniform_prior(self.hazard_grid.n_leaves,
+                                                          c.max_hazards, kind=c.prior)
         self.log: list[Measurement] = []
         self.keys: set[tuple[int, int, int]] = set()
         self._sensor = c.sensor_model
         self._failure = c.failure_model
-        self._cache: dict[str, object] = {}
+        self._cache: dict[object, tuple[object, object]] = {}
         self._memo = ModelMemo() if memo is None else memo
 
-    def _cached(self, name: str, fn):
-        """Summaries are cached until the next change of either distribution."""
-        if name not in self._cache:
-            self._cache[name] = fn()
-        return self._cache[name]
+    # ---- state and version ------------------------------------------------------------------
+    @property
+    def targets(self) -> rfs.RFSDistribution:
+        """``phi``, the target-set distribution over the leaves of :attr:`tree`."""
+        return self._targets
+
+    @targets.setter
+    def targets(self, value: rfs.RFSDistribution) -> None:
+        self._targets = value
+        self._stamp = new_stamp()
+
+    @property
+    def hazards(self) -> rfs.RFSDistribution:
+        """``psi``, the hazard-set distribution over the cells of :attr:`hazard_grid`."""
+        return self._hazards
+
+    @hazards.setter
+    def hazards(self, value: rfs.RFSDistribution) -> None:
+        self._hazards = value
+        self._stamp = new_stamp()
+
+    @property
+    def version(self) -> tuple:
+        """Changes whenever the state does (see the class notes); equal for a copy."""
+        return (self._stamp, self.tree.version)
+
+    def _cached(self, name, fn):
+        """``fn()``, remembered under ``name`` until the next change of :attr:`version`."""
+        version = self.version
+        hit = self._cache.get(name)
+        if hit is not None and hit[0] == version:
+            return hit[1]
+        value = fn()
+        self._cache[name] = (version, value)
+        return value
+
+    # ---- cells ------------------------------------------------------------------------------
+    @property
+    def target_bounds(self) -> np.ndarray:
+        """``(m_T, 4)`` leaf bounds in label order (read-only)."""
+        return self.tree.bounds
+
+    @property
+    def target_centers(self) -> np.ndarray:
+        """``(m_T, 2)`` leaf centres."""
+        return self.tree.centers
+
+    @property
+    def n_target_cells(self) -> int:
+        """Number of target leaves."""
+        return self.tree.n_leaves
+
+    @property
+    def hazard_bounds(self) -> np.ndarray:
+        """``(m_H, 4)`` hazard cells in label order (read-only)."""
+        return self.hazard_grid.bounds
 
     # ---- cell-averaged models on this belief's grids (eqs. 7-8) ---------------------------
     def mu(self, q) -> np.ndarray:
@@ -216,6 +264,40 @@ class Estimator:
     def alpha_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
         """``alpha (n, m_H)`` and ``dalpha (n, m_H, 2)``."""
         return cell_average_and_gradient(self._failure, q, self.hazard_grid.samples)
+
+    # ---- information (eqs. 6, 15-22) ------------------------------------------------------
+    def information(self, q) -> float:
+        """``I[X; z]`` of one robot's reading at ``q (2,)`` under this belief (eqs. 6, 15).
+
+        Failure is marginalized through the hazard belief, so risk lowers it.  This is the
+        env's reward (:func:`information.single_robot_information` on the memo's rows).
+        """
+        q = np.asarray(q, dtype=np.float64).reshape(1, 2)
+        c = self.config
+        t, h = self._targets, self._hazards
+        return information.single_robot_information(
+            t.sets, t.probs, h.sets, h.probs, self.mu(q)[0], self.alpha(q)[0],
+            p_fp=c.p_fp, p_f=c.p_f, check=False)
+
+    def information_gradient(self, q, method: str, adjacency=None) -> tuple[np.ndarray, float]:
+        """Robot 0's MI gradient under ``method`` and ``I[X; z_0]`` at ``q[0]``.
+
+        ``q (n, 2)`` holds the robot (row 0) and the robots it knows of, ``adjacency (n, n)``
+        their communication graph (``None``: unlimited).  The gradient is
+        :func:`information.approximate_gradient` (eqs. 16-22, Alg. 2 for ``"ff"``) on the
+        analytic model gradients; the information is :func:`information.single_robot_information`
+        on the same rows (equal to :meth:`information` up to rounding).
+        """
+        c = self.config
+        mu, dmu = self.mu_and_gradient(q)
+        alpha, dalpha = self.alpha_and_gradient(q)
+        t, h = self._targets, self._hazards
+        args = (t.sets, t.probs, h.sets, h.probs)
+        g = information.approximate_gradient(method, 0, *args, mu, alpha, dmu, dalpha,
+                                             adjacency=adjacency, p_fp=c.p_fp, p_f=c.p_f)
+        here = information.single_robot_information(*args, mu[0], alpha[0], p_fp=c.p_fp,
+                                                    p_f=c.p_f)
+        return g, here
 
     # ---- filtering (eqs. 9-11) ------------------------------------------------------------
     def incorporate(self, measurements: Iterable[Measurement], adapt: bool = True
@@ -235,7 +317,6 @@ class Estimator:
         if not new:
             return IncorporateResult(0, h0, h0, h0, 0, 0)
         self.log.extend(new)
-        self._cache.clear()
         batch = sorted(new, key=lambda m: m.key)
         keys = tuple(m.key for m in batch)
         q = np.array([m.position for m in batch], dtype=np.float64)
@@ -248,16 +329,17 @@ class Estimator:
         c = self.config
         # the model rows come from cell_average and the readings are checked: the likelihoods
         # skip their own validation.  The keys name everything the likelihoods depend on.
-        self.hazards.update(self._memo.likelihood(
+        self._hazards.update(self._memo.likelihood(
             ("hazards", self._failure, c.p_f, c.max_hazards, self.hazard_grid.structure, keys),
-            lambda: rfs.joint_survival_likelihood(self.hazards.sets, self.alpha(q), f, c.p_f,
+            lambda: rfs.joint_survival_likelihood(self._hazards.sets, self.alpha(q), f, c.p_f,
                                                   check=False)))
         working = f == 0
         if working.any():
-            self.targets.update(self._memo.likelihood(
+            self._targets.update(self._memo.likelihood(
                 ("targets", self._sensor, c.p_fp, c.max_targets, self.tree.structure, keys),
-                lambda: rfs.joint_detection_likelihood(self.targets.sets, self.mu(q[working]),
+                lambda: rfs.joint_detection_likelihood(self._targets.sets, self.mu(q[working]),
                                                        z[working], c.p_fp, check=False)))
+        self._stamp = new_stamp()
         h1 = self.entropy()
         splits = merges = 0
         if adapt:
@@ -280,9 +362,8 @@ class Estimator:
             group = next((g for g in self.tree.sibling_groups() if np.all(occ[g] < c.tau_e)), None)
             if group is None:
                 break
-            self.targets = self.targets.merge_cells(group)
+            self.targets = self._targets.merge_cells(group)
             self.tree.merge(group)
-            self._cache.clear()
             merges += 1
         splits = 0
         while True:
@@ -291,30 +372,29 @@ class Estimator:
                           if self.tree.can_split(int(j))), None)
             if label is None:
                 break
-            self.targets = self.targets.split_cell(
+            self.targets = self._targets.split_cell(
                 label, 4, rule=c.refine_rule, multi_share=c.conserving_multi_share
             )
             self.tree.split(label)
-            self._cache.clear()
             splits += 1
         return splits, merges
 
     # ---- summaries ----------------------------------------------------------------------------
     def target_occupancy(self) -> np.ndarray:
         """``phi(j in X)`` for every target leaf (eq. 14), cached (read-only)."""
-        return self._cached("occ_t", lambda: _frozen(self.targets.occupancy()))
+        return self._cached("occ_t", lambda: _frozen(self._targets.occupancy()))
 
     def hazard_occupancy(self) -> np.ndarray:
         """``psi(k in H)`` for every hazard cell (eq. 14), cached (read-only)."""
-        return self._cached("occ_h", lambda: _frozen(self.hazards.occupancy()))
+        return self._cached("occ_h", lambda: _frozen(self._hazards.occupancy()))
 
     def entropy(self) -> float:
         """Entropy of the target-set distribution ``phi`` in nats."""
-        return self._cached("entropy", lambda: float(self.targets.entropy()))
+        return self._cached("entropy", lambda: float(self._targets.entropy()))
 
     def expected_targets(self) -> float:
         """``E|X|`` under ``phi``."""
-        return self._cached("expected", lambda: float(self.targets.expected_cardinality()))
+        return self._cached("expected", lambda: float(self._targets.expected_cardinality()))
 
     def map_positions(self) -> np.ndarray:
         """The target-set estimate as the centres of its cells, ``(|X|, 2)``.
@@ -323,22 +403,40 @@ class Estimator:
         the most probable set of the most probable cardinality.
         """
         def compute():
-            labels = np.asarray(self.targets.marginal_map_set(), dtype=np.intp)
+            labels = np.asarray(self._targets.marginal_map_set(), dtype=np.intp)
             return _frozen(self.tree.centers[labels] if labels.size else np.zeros((0, 2)))
         return self._cached("map", compute)
 
-    def copy(self) -> Estimator:
+    def coarse_maps(self, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
+        """Expected targets and hazards per pixel of ``grid`` (cached; the linear maps from
+        cells to pixels are kept by each grid while its structure stands)."""
+        def compute():
+            return (self.tree.spreader(grid)(self.target_occupancy()),
+                    self.hazard_grid.spreader(grid)(self.hazard_occupancy()))
+        return self._cached(("coarse", grid), compute)
+
+    # ---- copies and pickling ------------------------------------------------------------
+    def copy(self) -> ExactBelief:
         """An exact, independent copy (arrays copied, immutable records shared)."""
-        new = object.__new__(Estimator)
+        new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
         new.tree = self.tree.copy()
         new.hazard_grid = self.hazard_grid  # never mutated
-        new.targets = self.targets.copy()
-        new.hazards = self.hazards.copy()
+        new._targets = self._targets.copy()
+        new._hazards = self._hazards.copy()
         new.log = list(self.log)
         new.keys = set(self.keys)
-        new._cache = dict(self._cache)  # cached arrays are read-only
+        new._cache = dict(self._cache)  # same state, same version: cached values stay valid
         return new
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_cache"] = {}  # versions are process-local stamps
+        return state
+
+
+#: The exact belief's earlier name.
+Estimator = ExactBelief
 
 
 def _points(q) -> np.ndarray:

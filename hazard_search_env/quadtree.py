@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._stamps import new_stamp
 from ._validation import as_float_array, check_scalar
 from .models import CellSamples, lattice_samples
 
@@ -68,6 +69,17 @@ class Quadtree:
         self._bounds: np.ndarray | None = None
         self._structure: tuple | None = None
         self._groups: tuple[tuple[int, ...], ...] | None = None
+        self._spreaders: dict = {}
+        self.version = new_stamp()
+
+    def _changed(self) -> None:
+        """Drop everything derived from the leaves (after a split or a merge)."""
+        self._samples = None
+        self._bounds = None
+        self._structure = None
+        self._groups = None
+        self._spreaders = {}  # a new dict: copies made before the change keep theirs
+        self.version = new_stamp()
 
     # ---- geometry ---------------------------------------------------------------------------
     @property
@@ -143,6 +155,14 @@ class Quadtree:
             self._samples = CellSamples(points=np.concatenate(blocks), offsets=offsets)
         return self._samples
 
+    def spreader(self, grid):
+        """``grid.spreader(self.bounds)`` (:class:`~.observation.Spreader`: leaf occupancies to
+        expected counts per pixel of ``grid``), kept until the leaves change."""
+        sp = self._spreaders.get(grid)
+        if sp is None:
+            sp = self._spreaders[grid] = grid.spreader(self.bounds)
+        return sp
+
     def locate(self, points) -> np.ndarray:
         """Label of the leaf containing each point ``(P, 2)``; ``-1`` outside the world."""
         p = as_float_array("points", points, ndim=2, last=2)
@@ -178,10 +198,7 @@ class Quadtree:
         d, i, j = self.leaves.pop(label)
         kids = [(d + 1, 2 * i + a, 2 * j + b) for b in (0, 1) for a in (0, 1)]
         self.leaves.extend(kids)
-        self._samples = None
-        self._bounds = None
-        self._structure = None
-        self._groups = None
+        self._changed()
         return list(range(self.n_leaves - 4, self.n_leaves))
 
     def sibling_groups(self) -> list[list[int]]:
@@ -219,10 +236,7 @@ class Quadtree:
         for x in sorted(labels, reverse=True):
             self.leaves.pop(x)
         self.leaves.append(parents.pop())
-        self._samples = None
-        self._bounds = None
-        self._structure = None
-        self._groups = None
+        self._changed()
         return self.n_leaves - 1
 
     def copy(self) -> Quadtree:

@@ -1,8 +1,8 @@
 """Matplotlib figures in the style of the paper's Fig. 1 and Fig. 6, and ``rgb_array`` frames.
 
-Everything reads the same belief objects the metrics read (:class:`~.estimator.Estimator`) and the
-ground truth (:class:`~.world.World`); nothing here changes state.  Works with no display (the Agg
-canvas is used to rasterize).
+Everything reads the beliefs through the :class:`~.belief.Belief` protocol (cells, occupancies),
+as the metrics do, and the ground truth (:class:`~.world.World`); nothing here changes state.
+Works with no display (the Agg canvas is used to rasterize).
 """
 
 from __future__ import annotations
@@ -37,12 +37,12 @@ def draw_scene(ax, world, estimator, *, show_footprints: bool = True,
                show_hazard_belief: bool = True, title: str | None = None) -> None:
     """The world as in Fig. 1: target cells by occupancy, hazard belief, robots, truth, paths."""
     cfg = world.config
-    draw_cells(ax, estimator.tree.bounds, estimator.target_occupancy())
+    draw_cells(ax, estimator.target_bounds, estimator.target_occupancy())
     if show_hazard_belief:
         occ_h = estimator.hazard_occupancy()
         keep = occ_h > 0.05
         if keep.any():
-            draw_cells(ax, estimator.hazard_grid.bounds[keep], occ_h[keep], cmap="Reds",
+            draw_cells(ax, estimator.hazard_bounds[keep], occ_h[keep], cmap="Reds",
                        alpha=0.45, edgecolor="none")
     for traj in world.trajectories:
         t = np.asarray(traj)
@@ -107,11 +107,11 @@ def fig6(world, estimator, entropy: Sequence[float], n_cells: Sequence[int], pat
     cfg = world.config
     draw_scene(axes[0], world, estimator, show_footprints=False, show_hazard_belief=False,
                title="(a) paths, targets, hazards")
-    draw_cells(axes[1], estimator.tree.bounds, estimator.target_occupancy())
+    draw_cells(axes[1], estimator.target_bounds, estimator.target_occupancy())
     axes[1].set_title("(b) target occupancy $\\varphi(j \\in X)$", fontsize=9)
     _entropy_panel(axes[2], entropy, n_cells)
     axes[2].set_title("(c) entropy and cells", fontsize=9)
-    draw_cells(axes[3], estimator.hazard_grid.bounds, estimator.hazard_occupancy())
+    draw_cells(axes[3], estimator.hazard_bounds, estimator.hazard_occupancy())
     axes[3].set_title("(d) hazard occupancy $\\psi(j \\in H)$", fontsize=9)
     for ax in (axes[1], axes[3]):
         if len(world.targets):

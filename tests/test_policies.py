@@ -46,9 +46,10 @@ def test_reference_policy_moves_along_the_mi_gradient():
     env = hazard_search_v0.parallel_env(n_targets=1, n_hazards=0)
     obs, _ = env.reset(seed=0)
     pol = MIGradientPolicy("sn")
-    acts = pol.act(env, obs)
+    views = {a: env.view(a) for a in obs}
+    acts = pol.act(views, obs)
     assert pol.last_mode["robot_0"] == "gradient"
-    g, _ = pol.gradient(env, 0)
+    g, _ = pol.gradient(views["robot_0"])
     eps = env.config.epsilon
     np.testing.assert_allclose(acts["robot_0"], g / (np.linalg.norm(g) + eps), rtol=1e-6)
     q = env.world.positions[0]
@@ -64,14 +65,14 @@ def test_lawnmower_sweeps_its_strip_and_random_is_seeded():
     pol.reset(0)
     xs = []
     while env.agents:
-        obs, *_ = env.step(pol.act(env, obs))
+        obs, *_ = env.step(pol.act({a: env.view(a) for a in obs}, obs))
         xs.append(env.world.positions[0, 0])
     assert max(xs) <= env.config.width / 2 + 1e-9  # robot 0 stays in its strip
     assert max(xs) - min(xs) > 5.0  # and sweeps lanes across it
     r1, r2 = RandomPolicy(), RandomPolicy()
     r1.reset(3)
     r2.reset(3)
-    np.testing.assert_array_equal(r1.act(None, {"a": 0})["a"], r2.act(None, {"a": 0})["a"])
+    np.testing.assert_array_equal(r1.act({}, {"a": 0})["a"], r2.act({}, {"a": 0})["a"])
 
 
 def test_critical_point_planner_goes_around_a_believed_hazard():
@@ -90,15 +91,15 @@ def test_critical_point_planner_goes_around_a_believed_hazard():
     hazard_cell = int(e.hazard_grid.locate(np.array([[10.0, 10.0]]))[0])
     h_probs = np.zeros(e.hazards.n_sets)
     h_probs[1 + hazard_cell] = 1.0  # a hazard known to be in the cell [10, 12.5] x [10, 12.5]
-    e.hazards = RFSDistribution(e.hazards.sets, h_probs)
-    e._cache.clear()
+    e.hazards = RFSDistribution(e.hazards.sets, h_probs)  # the belief's version changes: no
+    assert e.hazard_occupancy()[hazard_cell] == 1.0      # cache needs clearing by hand
     pol = MIGradientPolicy()
     centre = e.hazard_grid.centers[hazard_cell]
     q = env.world.positions[0].copy()
     closest = np.inf
     for _ in range(60):
         env.world.positions[0] = q
-        q = q + env.config.step_size * pol._fallback(env, 0)
+        q = q + env.config.step_size * pol._fallback(env.view("robot_0"))
         closest = min(closest, np.abs(q - centre).max())  # Chebyshev distance to the cell centre
     assert np.linalg.norm(q - np.array([17.5, 12.5])) < 1.5  # reached the uncertain leaf
     assert closest > 1.25 + 1.0  # never entered the hazard cell or came within 1 m of it
