@@ -35,7 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0, help="scenario and env seed (default 0)")
     p.add_argument("--steps", type=int, default=None, help="episode length (default max_cycles)")
-    p.add_argument("--method", default="ff", help="MI approximation: ff, full, sn, pw, fi")
+    p.add_argument("--method", default=None,
+                   help="MI approximation: ff, full, sn, pw, fi (default: the config's "
+                        "approximation, ff)")
     p.add_argument("--out", default="out", help="output directory (default out/)")
     p.add_argument("--gif-every", type=int, default=2, help="GIF frame every N steps")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
