@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> dict:
         imageio.mimsave(out / "run.gif", frames, duration=0.1, loop=0)
     summary = {
         "seed": args.seed,
-        "method": args.method,
+        "method": policy.method_for(config),
         "steps": res.steps,
         "final_ospa_mean": float(res.ospa[-1].mean()),
         "final_ospa_robot0": float(res.ospa[-1, 0]),
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> dict:
         "outputs": [str(out / "fig6.png")] + ([str(out / "run.gif")] if frames else []),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    table = Table(title=f"MI-gradient ({args.method}) trial, seed {args.seed}")
+    table = Table(title=f"MI-gradient ({policy.method_for(config)}) trial, seed {args.seed}")
     table.add_column("quantity")
     table.add_column("value", justify="right")
     for k, v in summary.items():
