@@ -695,9 +695,14 @@ def test_single_robot_information_equals_the_general_mutual_information():
         unchecked = info.single_robot_information(*args, mu, alpha, p_fp=0.01, p_f=0.001,
                                                   check=False)
         assert unchecked == pytest.approx(fast, rel=1e-12, abs=1e-15)  # the env's reward path
-        # copies of the sets are not canonical: the sums then run over every set, unprojected
-        full = info.single_robot_information(t.sets.copy(), t.probs, h.sets.copy(), h.probs,
-                                             mu, alpha, p_fp=0.01, p_f=0.001)
+        # copies of the sets are canonical (by value): the same path, the same bits
+        copied = info.single_robot_information(t.sets.copy(), t.probs, h.sets.copy(), h.probs,
+                                               mu, alpha, p_fp=0.01, p_f=0.001)
+        assert copied == fast
+        # shuffled rows are not canonical: the sums then run over every set, unprojected
+        perm_t, perm_h = rng.permutation(t.n_sets), rng.permutation(h.n_sets)
+        full = info.single_robot_information(t.sets[perm_t], t.probs[perm_t], h.sets[perm_h],
+                                             h.probs[perm_h], mu, alpha, p_fp=0.01, p_f=0.001)
         assert full == pytest.approx(ref, rel=1e-10, abs=1e-14)
     with pytest.raises(ValueError, match="mu_i"):
         info.single_robot_information(*args, mu * np.nan, alpha, p_fp=0.01, p_f=0.001)

@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env import rfs
+from hazard_search_env import likelihood, rfs
+from hazard_search_env import sets as set_enum
 from hazard_search_env.rfs import RFSDistribution
 
 # ---------------------------------------------------------------------------------------------
@@ -101,8 +102,8 @@ def test_enumerate_large_counts():
     expected = {16: 2517, 32: 41449, 48: 213053, 64: 679121}
     for m, count in expected.items():
         assert rfs.n_sets(m, 4) == count
-    rfs._CACHE.pop((64, 4), None)  # force a fresh build (unless a live distribution holds it)
-    rfs._ALIVE_BY_KEY.pop((64, 4), None)
+    set_enum._CACHE.pop((64, 4), None)  # force a fresh build (unless a live distribution holds it)
+    set_enum._ALIVE_BY_KEY.pop((64, 4), None)
     sets = rfs.enumerate_sets(64, 4)  # speed is measured in benchmarks/bench_filters.py
     assert sets.shape == (679121, 4)
     # spot-check rows against the brute-force rank: sizes change at C-sum offsets
@@ -619,10 +620,10 @@ def test_log_sums_plan_and_gather_paths_agree_bit_for_bit(monkeypatch, m, k, n_c
     tables = np.log1p(-rng.uniform(0.0, 0.9, (n_col, m)))
     tables[:, rng.integers(0, m)] = 0.0  # cells outside a footprint contribute exactly 0
     init = rng.uniform(-0.1, 0.0, n_col)
-    monkeypatch.setattr(rfs, "_GATHER_PER_PLAN_STEP", 0)  # always the plan
-    plan = rfs._log_sums(sets, tables, init)
-    monkeypatch.setattr(rfs, "_GATHER_PER_PLAN_STEP", 10**12)  # always the gather
-    gather = rfs._log_sums(sets, tables, init)
+    monkeypatch.setattr(likelihood, "_GATHER_PER_PLAN_STEP", 0)  # always the plan
+    plan = likelihood._log_sums(sets, tables, init)
+    monkeypatch.setattr(likelihood, "_GATHER_PER_PLAN_STEP", 10**12)  # always the gather
+    gather = likelihood._log_sums(sets, tables, init)
     np.testing.assert_array_equal(plan, gather)
     padded = np.concatenate([tables, np.zeros((n_col, 1))], axis=1)
     brute = init[:, None] + padded[:, sets].sum(axis=2)
@@ -658,8 +659,15 @@ def test_project_probs_matches_project_and_is_cached():
         assert p == pytest.approx(agg.get(tuple(row[row >= 0]), 0.0), abs=1e-14)
     idx = d.projection_index(cells)
     assert idx is d.projection_index(cells) and not idx.flags.writeable  # cached, read-only
+    # canonical means equal by value: a copy projects exactly like the cached array ...
+    copy_sets, copy_probs = rfs.project_probs(d.sets.copy(), d.probs, cells)
+    assert copy_sets is sets
+    np.testing.assert_array_equal(copy_probs, probs)
+    # ... and any other array is refused
     with pytest.raises(ValueError, match="canonical"):
-        rfs.project_probs(d.sets.copy(), d.probs, cells)
+        rfs.project_probs(d.sets[::-1].copy(), d.probs, cells)
+    with pytest.raises(ValueError, match="canonical"):
+        rfs.project_probs(d.sets.astype(float), d.probs, cells)
     with pytest.raises(ValueError, match="cells"):
         rfs.project_probs(d.sets, d.probs, [1, 1])
     with pytest.raises(ValueError, match="probs"):
