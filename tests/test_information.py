@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hazard_search_env import information as info
+from hazard_search_env import mi
 from hazard_search_env.models import (
     TruncatedGaussian,
     cell_average,
@@ -433,7 +434,7 @@ def test_large_clique_chunked_path_matches_single_pass(monkeypatch):
     args = (tsets, tprobs, hsets, hprobs, mu, al, dmu, dal)
     ref = info.mutual_information_and_gradient(*args, p_fp=P_FP, p_f=P_F)
     ref_value = info.mutual_information(*args[:6], p_fp=P_FP, p_f=P_F)
-    monkeypatch.setattr(info, "_CHUNK_ELEMENTS", 64)
+    monkeypatch.setattr(mi, "_CHUNK_ELEMENTS", 64)
     got = info.mutual_information_and_gradient(*args, p_fp=P_FP, p_f=P_F)
     np.testing.assert_allclose(got[0], ref[0], rtol=1e-12)
     np.testing.assert_allclose(got[1], ref[1], rtol=1e-10, atol=1e-15)
