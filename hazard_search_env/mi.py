@@ -11,7 +11,9 @@ Model (eqs. 2, 3, 6).  For robots ``i = 1..n`` of a clique, a target set ``V`` a
     P(z_i = 0 \\mid f_i = 0, V) = (1 - p_{fp})\\, a_i(V), \\qquad
     P(f_i = 0 \\mid W) = (1 - p_f)\\, b_i(W),
 
-and a failed robot reads ``z_i = 0`` (``P(z_i = 1 | f_i = 1) = 0``).  Eq. (6) then factorizes over
+the noisy-OR models of :class:`~hazard_search_env.likelihood.BinaryModel` (``quiet`` gives these
+two, ``event`` their complements), and a failed robot reads ``z_i = 0``
+(``P(z_i = 1 | f_i = 1) = 0``).  Eq. (6) then factorizes over
 robots, and the hazards enter only through the probabilities of the ``2^n`` failure patterns
 ``F``:
 
@@ -69,7 +71,7 @@ import numpy as np
 
 from ._validation import as_float_array, check_probability_array, check_scalar
 from .footprint import _check_probs, _check_sets, _project, _Projected, _reproject
-from .likelihood import joint_detection_likelihood, joint_survival_likelihood
+from .likelihood import BinaryModel, leak_model
 from .sets import _canonical_entry, _project_entry
 
 __all__ = [
@@ -92,7 +94,7 @@ _CHUNK_ELEMENTS = 1 << 22  # elements per working tensor before V is processed i
 
 @dataclass(frozen=True, eq=False)
 class _Problem:
-    """Validated, projected inputs of one clique."""
+    """Validated, projected inputs of one clique, with its two measurement models (eqs. 2, 3)."""
 
     targets: _Projected
     hazards: _Projected
@@ -100,8 +102,8 @@ class _Problem:
     alpha: np.ndarray  # (n, L_H)
     dmu: np.ndarray | None  # (n, L_T, 2)
     dalpha: np.ndarray | None  # (n, L_H, 2)
-    p_fp: float
-    p_f: float
+    detection: BinaryModel  # leak p_fp: P(z_i = 0 | f_i = 0, V) = (1 - p_fp) a_i(V), eq. (3)
+    failure: BinaryModel  # leak p_f: P(f_i = 0 | W) = (1 - p_f) b_i(W), eq. (2)
 
     @property
     def n(self) -> int:
@@ -149,8 +151,8 @@ def _build(t_sets, t_probs, h_sets, h_probs, mu, alpha, dmu, dalpha, p_fp, p_f) 
         alpha=alpha[:, hp.labels],
         dmu=None if dmu is None else dmu[:, tp.labels],
         dalpha=None if dalpha is None else dalpha[:, hp.labels],
-        p_fp=p_fp,
-        p_f=p_f,
+        detection=leak_model(p_fp),
+        failure=leak_model(p_f),
     )
 
 
@@ -168,8 +170,8 @@ def _subproblem(prob: _Problem, robots) -> _Problem:
         alpha=alpha[:, hp.labels],
         dmu=None if prob.dmu is None else prob.dmu[robots][:, tp.labels],
         dalpha=None if prob.dalpha is None else prob.dalpha[robots][:, hp.labels],
-        p_fp=prob.p_fp,
-        p_f=prob.p_f,
+        detection=prob.detection,
+        failure=prob.failure,
     )
 
 
@@ -312,9 +314,9 @@ def _evaluate(prob: _Problem, objective: str, want_grad: bool):
     t_fac = _one_minus_padded(prob.mu)[:, tp.sets.T]  # (n, k, v): 1 - mu_ij for j in V
     h_fac = _one_minus_padded(prob.alpha)[:, hp.sets.T]  # (n, k', g)
     a = _column_product(t_fac)
-    s0 = (1.0 - prob.p_fp) * a  # P(z_i = 0 | f_i = 0, V), eq. (3)
-    c1 = prob.p_fp + (1.0 - prob.p_fp) * (1.0 - a)  # P(z_i = 1 | f_i = 0, V), no cancellation
-    w = (1.0 - prob.p_f) * _column_product(h_fac)  # P(f_i = 0 | W), eq. (2)
+    s0 = prob.detection.quiet(a)  # P(z_i = 0 | f_i = 0, V), eq. (3)
+    c1 = prob.detection.event(a)  # P(z_i = 1 | f_i = 0, V), no cancellation
+    w = prob.failure.quiet(_column_product(h_fac))  # P(f_i = 0 | W), eq. (2)
     pf, f_stored = _failure_forward(psi, w, keep=want_grad)
 
     n_z = 1 << n
@@ -365,11 +367,13 @@ def _evaluate(prob: _Problem, objective: str, want_grad: bool):
         s0_bar[:, sl] = sb
         pf_bar += pb
 
-    # chain rule: s0 = (1 - p_fp) a,  a = prod (1 - mu)  ->  d/dmu by leave-one-out products
-    mu_bar = _leave_one_out_scatter(t_fac, tp.sets, (1.0 - prob.p_fp) * s0_bar, prob.mu.shape[1])
+    # chain rule: s0 = quiet(a) = (1 - p_fp) a is linear, so its adjoint is quiet(s0_bar);
+    # a = prod (1 - mu)  ->  d/dmu by leave-one-out products
+    mu_bar = _leave_one_out_scatter(t_fac, tp.sets, prob.detection.quiet(s0_bar),
+                                    prob.mu.shape[1])
     w_bar = _failure_backward(pf_bar, f_stored, w)
     alpha_bar = _leave_one_out_scatter(
-        h_fac, hp.sets, (1.0 - prob.p_f) * w_bar, prob.alpha.shape[1]
+        h_fac, hp.sets, prob.failure.quiet(w_bar), prob.alpha.shape[1]
     )
     grad = np.einsum("ij,ijc->ic", mu_bar, prob.dmu) + np.einsum(
         "ik,ikc->ic", alpha_bar, prob.dalpha
@@ -551,6 +555,7 @@ def single_robot_information(
         mu_i, alpha_i = mu[0], alpha[0]
     else:
         ts, hs, phi, psi = target_sets, hazard_sets, target_probs, hazard_probs
+    detection, failure = leak_model(p_fp), leak_model(p_f)
     entry_t = _canonical_entry(ts, mu_i.shape[0])
     entry_h = None if entry_t is None else _canonical_entry(hs, alpha_i.shape[0])
     if entry_h is not None:
@@ -562,14 +567,13 @@ def single_robot_information(
         phi /= total_t
         psi /= total_h
         # few sets of few cells: the products directly, (1 - p) prod_{j in V} (1 - p_j)
-        survive = (1.0 - p_f) * float(psi @ _set_products(hs, 1.0 - alpha_i[fp_h]))
-        miss = (1.0 - p_fp) * _set_products(ts, 1.0 - mu_i[fp_t])
+        survive = failure.quiet(float(psi @ _set_products(hs, 1.0 - alpha_i[fp_h])))
+        miss = detection.quiet(_set_products(ts, 1.0 - mu_i[fp_t]))
     else:
         phi, psi = phi / phi.sum(), psi / psi.sum()
         no = np.zeros(1, dtype=bool)
-        survive = float(psi @ joint_survival_likelihood(hs, alpha_i[None], no, p_f,
-                                                        check=False))
-        miss = joint_detection_likelihood(ts, mu_i[None], no, p_fp, check=False)
+        survive = float(psi @ failure.joint_likelihood(hs, alpha_i[None], no, check=False))
+        miss = detection.joint_likelihood(ts, mu_i[None], no, check=False)
     p1 = survive * (1.0 - miss)
     pz = float(phi @ p1)
     h_z = float(_binary_entropy(np.array([pz]))[0])
