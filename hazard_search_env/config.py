@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from .likelihood import BinaryModel
 from .models import TruncatedGaussian
 
 __all__ = ["HazardSearchConfig", "REFINE_RULES", "REWARD_MODES", "APPROXIMATIONS"]
@@ -215,6 +216,16 @@ class HazardSearchConfig:
     def failure_model(self) -> TruncatedGaussian:
         """The failure model ``g_h`` (Sec. VI); peak failure probability ``1 - hazard_p_s``."""
         return TruncatedGaussian(self.hazard_p_s, self.hazard_sigma, self.hazard_radius)
+
+    @property
+    def detection(self) -> BinaryModel:
+        """The target detection model of eq. (3): kernel ``g_s``, leak ``p_fp``."""
+        return BinaryModel(self.sensor_model, self.p_fp)
+
+    @property
+    def failure(self) -> BinaryModel:
+        """The failure model of eq. (2): kernel ``g_h``, leak ``p_f``."""
+        return BinaryModel(self.failure_model, self.p_f)
 
     @property
     def root_cell_size(self) -> tuple[float, float]:
