@@ -707,3 +707,36 @@ def test_single_robot_information_equals_the_general_mutual_information():
         assert full == pytest.approx(ref, rel=1e-10, abs=1e-14)
     with pytest.raises(ValueError, match="mu_i"):
         info.single_robot_information(*args, mu * np.nan, alpha, p_fp=0.01, p_f=0.001)
+
+
+def test_single_robot_information_of_copied_sets_takes_the_projected_path(monkeypatch):
+    """Canonical sets are recognized by value: a copy projects (eq. 13) like ``.sets``."""
+    from hazard_search_env.rfs import RFSDistribution
+
+    rng = np.random.default_rng(6)
+    t = RFSDistribution.uniform_prior(16, 4)
+    t.update(rng.random(t.n_sets) + 0.01)
+    h = RFSDistribution.uniform_prior(64, 2)
+    mu = rng.random(16) * (rng.random(16) < 0.4)
+    alpha = rng.random(64) * 0.5 * (rng.random(64) < 0.1)
+    calls = []
+    real = mi._project_entry
+
+    def spy(entry, probs, cells):
+        calls.append(entry)
+        return real(entry, probs, cells)
+
+    monkeypatch.setattr(mi, "_project_entry", spy)
+    values = []
+    for ts, hs in ((t.sets, h.sets), (t.sets.copy(), h.sets.copy())):
+        for check in (True, False):
+            values.append(info.single_robot_information(ts, t.probs, hs, h.probs, mu, alpha,
+                                                        p_fp=P_FP, p_f=P_F, check=check))
+    assert calls == [t._entry, h._entry] * 4
+    assert values[2:] == values[:2]  # the same bits
+    calls.clear()
+    perm = rng.permutation(t.n_sets)
+    shuffled = info.single_robot_information(t.sets[perm], t.probs[perm], h.sets, h.probs, mu,
+                                             alpha, p_fp=P_FP, p_f=P_F)
+    assert calls == []  # not canonical: every set, unprojected
+    assert shuffled == pytest.approx(values[0], rel=1e-10, abs=1e-14)

@@ -680,3 +680,116 @@ def test_occupancy_sparse_product_equals_bincount_bit_for_bit(m, k):
     d.update(np.random.default_rng(m + k).random(d.n_sets) + 0.01)
     ref = np.bincount(d.sets.ravel() + 1, weights=np.repeat(d.probs, k), minlength=m + 1)[1:]
     np.testing.assert_array_equal(d.occupancy(), ref)
+
+
+# ---------------------------------------------------------------------------------------------
+# canonical sets are recognized by value; projections are cached on their enumeration
+# ---------------------------------------------------------------------------------------------
+
+
+def _spy_log_sums(monkeypatch):
+    """Record the enumeration each likelihood evaluation resolves (None: the gather path)."""
+    seen = []
+    real = likelihood._log_sums
+
+    def spy(sets, tables, init=None, entry=None):
+        out = real(sets, tables, init, entry)
+        seen.append(entry if entry is not None else set_enum._canonical_entry(sets,
+                                                                               tables.shape[1]))
+        return out
+
+    monkeypatch.setattr(likelihood, "_log_sums", spy)
+    return seen
+
+
+@pytest.mark.parametrize("m, k", [(7, 3), (22, 4), (64, 2), (4, 0)])
+def test_copied_sets_take_the_canonical_path_bit_for_bit(monkeypatch, m, k):
+    seen = _spy_log_sums(monkeypatch)
+    rng = np.random.default_rng(m + k)
+    sets = rfs.enumerate_sets(m, k)
+    entry = set_enum._enumeration(m, k)
+    mu = rng.uniform(0.0, 0.9, (3, m)) * (rng.random((3, m)) < 0.5)
+    z = np.array([1, 0, 1])
+    alive = np.array([True, True, False])
+    copies = (sets, sets.copy(), np.array(sets, dtype=np.int32))
+    for arr in copies:
+        assert rfs.is_canonical(arr) and rfs.is_canonical(arr, m)
+    for arr in (*copies, sets.tolist()):
+        for log in (False, True):
+            ref = rfs.joint_detection_likelihood(sets, mu, z, 0.01, log=log)
+            got = rfs.joint_detection_likelihood(arr, mu, z, 0.01, log=log)
+            assert got.tobytes() == ref.tobytes()
+            got = rfs.joint_detection_likelihood(arr, mu, z * alive, 0.01, alive, log=log)
+            ref = rfs.joint_detection_likelihood(sets, mu, z * alive, 0.01, alive, log=log)
+            assert got.tobytes() == ref.tobytes()
+        got = rfs.joint_survival_likelihood(arr, mu, z, 0.01, check=False)
+        assert got.tobytes() == rfs.joint_survival_likelihood(sets, mu, z, 0.01).tobytes()
+    assert seen and all(e is entry for e in seen)  # every call took the canonical path
+    shuffled = sets[::-1].copy()
+    if len(sets) > 1:
+        assert not rfs.is_canonical(shuffled) and not rfs.is_canonical(shuffled, m)
+        ref = rfs.joint_detection_likelihood(sets, mu, z, 0.01)
+        seen.clear()
+        got = rfs.joint_detection_likelihood(shuffled, mu, z, 0.01)
+        assert seen == [None]  # the generic gather
+        np.testing.assert_allclose(got[::-1], ref, rtol=1e-13)
+
+
+def test_is_canonical_by_value():
+    sets = rfs.enumerate_sets(6, 2)
+    assert rfs.is_canonical(sets) and rfs.is_canonical(sets.copy())
+    assert rfs.is_canonical(sets.copy(), 6) and not rfs.is_canonical(sets.copy(), 7)
+    assert not rfs.is_canonical(sets.astype(float)) and not rfs.is_canonical(sets.tolist())
+    assert not rfs.is_canonical(sets[:-1]) and not rfs.is_canonical(sets[:, :1])
+    bad = sets.copy()
+    bad[-1, 1] = 4
+    assert not rfs.is_canonical(bad)
+    assert rfs.is_canonical(np.zeros((1, 0), dtype=np.intp))  # k = 0: one empty set, any m
+    assert rfs.is_canonical(rfs.enumerate_sets(0, 3)) and rfs.is_canonical(rfs.enumerate_sets(3, 5))
+    assert not hasattr(set_enum, "_ALIVE_BY_ID") and not hasattr(set_enum, "_PROJECTIONS")
+    assert not hasattr(rfs, "_PROJECTIONS")
+
+
+def test_sets_of_another_cell_count_raise_by_value():
+    sets = rfs.enumerate_sets(3, 2)
+    for arr in (sets, sets.copy()):
+        with pytest.raises(ValueError, match="enumerates 3 cells"):
+            rfs.joint_detection_likelihood(arr, np.full((2, 4), 0.5), [0, 1], 0.01)
+    d = RFSDistribution.uniform_prior(3, 2)
+    with pytest.raises(ValueError, match="enumerates 3 cells"):
+        d.update_detections(np.full((2, 4), 0.5), [0, 1], 0.01)
+
+
+def test_projection_row_maps_live_on_the_enumeration():
+    rng = np.random.default_rng(15)
+    d = RFSDistribution.uniform_prior(10, 3)
+    d.update(rng.random(d.n_sets) + 0.01)
+    entry = set_enum._enumeration(10, 3)
+    assert d._entry is entry
+    cells = np.array([0, 3, 4, 9])
+    idx = d.projection_index(cells)
+    assert entry.projections[cells.tobytes()][0] is idx
+    other = RFSDistribution.uniform_prior(10, 3)  # every distribution of (m, k) shares them
+    assert other.projection_index(cells) is idx
+    n_maps = len(entry.projections)
+    sets, probs = rfs.project_probs(d.sets.copy(), d.probs, cells)  # a copy: the same map
+    assert len(entry.projections) == n_maps
+    ref_sets, ref_probs = rfs.project_probs(d.sets, d.probs, cells)
+    assert sets is ref_sets and probs.tobytes() == ref_probs.tobytes()
+    assert probs.tobytes() == d.project(cells).probs.tobytes()
+    assert entry.nbytes >= idx.nbytes + entry.sets.nbytes  # counted in the LRU budget
+    # bounded, first in first out
+    fresh = set_enum._Enumeration(*(getattr(entry, f) for f in ("m", "k", "sets", "offsets",
+                                                                  "sizes", "plan")))
+    assert not fresh.projections and fresh == entry  # the cache is not part of the value
+    budget = 2 * idx.nbytes
+    set_enum_budget = set_enum._PROJECTIONS_MAX_BYTES
+    try:
+        set_enum._PROJECTIONS_MAX_BYTES = budget
+        footprints = [np.array(c) for c in ([0, 1], [2, 3], [4, 5], [6, 7])]
+        maps = [fresh.projection(c)[0] for c in footprints]
+        assert list(fresh.projections) == [c.tobytes() for c in footprints[-2:]]
+        for c, m_ in zip(footprints, maps, strict=True):
+            np.testing.assert_array_equal(fresh.projection(c)[0], m_)
+    finally:
+        set_enum._PROJECTIONS_MAX_BYTES = set_enum_budget
