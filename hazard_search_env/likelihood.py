@@ -398,8 +398,8 @@ def joint_detection_likelihood(
         ``True`` where ``f_i = 0``.  Default: all alive.  A failed robot must read ``z = 0``.
     log : bool
         Return the natural log of the likelihood (``-inf`` where it is 0).  Use it (with
-        :meth:`RFSDistribution.update_log`) when very many readings are combined: the linear
-        value can underflow to 0, the log cannot.
+        :meth:`~hazard_search_env.rfs.RFSDistribution.update_log`) when very many readings are
+        combined: the linear value can underflow to 0, the log cannot.
     check : bool
         Validate the arguments (default).  Internal callers whose ``mu`` comes from
         :func:`~hazard_search_env.models.cell_average`, with ``alive`` unset (all alive), skip
