@@ -237,13 +237,20 @@ def _count(m: int, k: int) -> int:
 def _cells_for(n_rows: int, k: int) -> int | None:
     """The number of cells ``m`` with ``n_sets(m, k) == n_rows``, or ``None``.
 
-    Unique for ``k >= 1`` (``n_sets`` grows strictly with ``m``); for ``k = 0`` every ``m``
-    has one set, and 0 is returned for ``n_rows == 1``.
+    Unique for ``k >= 1`` (``n_sets`` grows strictly with ``m``, and ``n_sets(m, k) >= m + 1``
+    bounds the bisection); for ``k = 0`` every ``m`` has one set, and 0 is returned for
+    ``n_rows == 1``.
     """
-    m = 0
-    while _count(m, k) < n_rows and k:
-        m += 1
-    return m if _count(m, k) == n_rows else None
+    if k == 0:
+        return 0 if n_rows == 1 else None
+    lo, hi = 0, max(n_rows - 1, 0)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if sum(comb(mid, j) for j in range(k + 1)) < n_rows:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if sum(comb(lo, j) for j in range(k + 1)) == n_rows else None
 
 
 def _canonical_entry(sets, n_cells: int) -> _Enumeration | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -781,7 +782,9 @@ def test_projection_row_maps_live_on_the_enumeration():
     # bounded, first in first out
     fresh = set_enum._Enumeration(*(getattr(entry, f) for f in ("m", "k", "sets", "offsets",
                                                                   "sizes", "plan")))
-    assert not fresh.projections and fresh == entry  # the cache is not part of the value
+    assert not fresh.projections
+    (field,) = [f for f in dataclasses.fields(fresh) if f.name == "projections"]
+    assert not field.compare and not field.repr  # the cache is not part of the value
     budget = 2 * idx.nbytes
     set_enum_budget = set_enum._PROJECTIONS_MAX_BYTES
     try:
