@@ -134,6 +134,7 @@ def _project(name: str, sets: np.ndarray, probs: np.ndarray, active: np.ndarray)
     return _Projected(labels, _compact(local[:, rep[kept]].T, width), dense[kept])
 
 
+# memoized: a pure function of its arguments (the table is read-only)
 @lru_cache(maxsize=64)
 def _rank_table(n_labels: int, k: int) -> np.ndarray:
     """Flat ``C(c, p)`` for ``c = -1 .. n_labels - 1`` (``c = -1`` gives 0), ``p = 0 .. k``."""
