@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -10,7 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env import rfs
+from hazard_search_env import likelihood, rfs
+from hazard_search_env import sets as set_enum
 from hazard_search_env.rfs import RFSDistribution
 
 # ---------------------------------------------------------------------------------------------
@@ -101,8 +103,8 @@ def test_enumerate_large_counts():
     expected = {16: 2517, 32: 41449, 48: 213053, 64: 679121}
     for m, count in expected.items():
         assert rfs.n_sets(m, 4) == count
-    rfs._CACHE.pop((64, 4), None)  # force a fresh build (unless a live distribution holds it)
-    rfs._ALIVE_BY_KEY.pop((64, 4), None)
+    set_enum._CACHE.pop((64, 4), None)  # force a fresh build (unless a live distribution holds it)
+    set_enum._ALIVE_BY_KEY.pop((64, 4), None)
     sets = rfs.enumerate_sets(64, 4)  # speed is measured in benchmarks/bench_filters.py
     assert sets.shape == (679121, 4)
     # spot-check rows against the brute-force rank: sizes change at C-sum offsets
@@ -619,10 +621,10 @@ def test_log_sums_plan_and_gather_paths_agree_bit_for_bit(monkeypatch, m, k, n_c
     tables = np.log1p(-rng.uniform(0.0, 0.9, (n_col, m)))
     tables[:, rng.integers(0, m)] = 0.0  # cells outside a footprint contribute exactly 0
     init = rng.uniform(-0.1, 0.0, n_col)
-    monkeypatch.setattr(rfs, "_GATHER_PER_PLAN_STEP", 0)  # always the plan
-    plan = rfs._log_sums(sets, tables, init)
-    monkeypatch.setattr(rfs, "_GATHER_PER_PLAN_STEP", 10**12)  # always the gather
-    gather = rfs._log_sums(sets, tables, init)
+    monkeypatch.setattr(likelihood, "_GATHER_PER_PLAN_STEP", 0)  # always the plan
+    plan = likelihood._log_sums(sets, tables, init)
+    monkeypatch.setattr(likelihood, "_GATHER_PER_PLAN_STEP", 10**12)  # always the gather
+    gather = likelihood._log_sums(sets, tables, init)
     np.testing.assert_array_equal(plan, gather)
     padded = np.concatenate([tables, np.zeros((n_col, 1))], axis=1)
     brute = init[:, None] + padded[:, sets].sum(axis=2)
@@ -658,8 +660,15 @@ def test_project_probs_matches_project_and_is_cached():
         assert p == pytest.approx(agg.get(tuple(row[row >= 0]), 0.0), abs=1e-14)
     idx = d.projection_index(cells)
     assert idx is d.projection_index(cells) and not idx.flags.writeable  # cached, read-only
+    # canonical means equal by value: a copy projects exactly like the cached array ...
+    copy_sets, copy_probs = rfs.project_probs(d.sets.copy(), d.probs, cells)
+    assert copy_sets is sets
+    np.testing.assert_array_equal(copy_probs, probs)
+    # ... and any other array is refused
     with pytest.raises(ValueError, match="canonical"):
-        rfs.project_probs(d.sets.copy(), d.probs, cells)
+        rfs.project_probs(d.sets[::-1].copy(), d.probs, cells)
+    with pytest.raises(ValueError, match="canonical"):
+        rfs.project_probs(d.sets.astype(float), d.probs, cells)
     with pytest.raises(ValueError, match="cells"):
         rfs.project_probs(d.sets, d.probs, [1, 1])
     with pytest.raises(ValueError, match="probs"):
@@ -672,3 +681,118 @@ def test_occupancy_sparse_product_equals_bincount_bit_for_bit(m, k):
     d.update(np.random.default_rng(m + k).random(d.n_sets) + 0.01)
     ref = np.bincount(d.sets.ravel() + 1, weights=np.repeat(d.probs, k), minlength=m + 1)[1:]
     np.testing.assert_array_equal(d.occupancy(), ref)
+
+
+# ---------------------------------------------------------------------------------------------
+# canonical sets are recognized by value; projections are cached on their enumeration
+# ---------------------------------------------------------------------------------------------
+
+
+def _spy_log_sums(monkeypatch):
+    """Record the enumeration each likelihood evaluation resolves (None: the gather path)."""
+    seen = []
+    real = likelihood._log_sums
+
+    def spy(sets, tables, init=None, entry=None):
+        out = real(sets, tables, init, entry)
+        seen.append(entry if entry is not None else set_enum._canonical_entry(sets,
+                                                                               tables.shape[1]))
+        return out
+
+    monkeypatch.setattr(likelihood, "_log_sums", spy)
+    return seen
+
+
+@pytest.mark.parametrize("m, k", [(7, 3), (22, 4), (64, 2), (4, 0)])
+def test_copied_sets_take_the_canonical_path_bit_for_bit(monkeypatch, m, k):
+    seen = _spy_log_sums(monkeypatch)
+    rng = np.random.default_rng(m + k)
+    sets = rfs.enumerate_sets(m, k)
+    entry = set_enum._enumeration(m, k)
+    mu = rng.uniform(0.0, 0.9, (3, m)) * (rng.random((3, m)) < 0.5)
+    z = np.array([1, 0, 1])
+    alive = np.array([True, True, False])
+    copies = (sets, sets.copy(), np.array(sets, dtype=np.int32))
+    for arr in copies:
+        assert rfs.is_canonical(arr) and rfs.is_canonical(arr, m)
+    for arr in (*copies, sets.tolist()):
+        for log in (False, True):
+            ref = rfs.joint_detection_likelihood(sets, mu, z, 0.01, log=log)
+            got = rfs.joint_detection_likelihood(arr, mu, z, 0.01, log=log)
+            assert got.tobytes() == ref.tobytes()
+            got = rfs.joint_detection_likelihood(arr, mu, z * alive, 0.01, alive, log=log)
+            ref = rfs.joint_detection_likelihood(sets, mu, z * alive, 0.01, alive, log=log)
+            assert got.tobytes() == ref.tobytes()
+        got = rfs.joint_survival_likelihood(arr, mu, z, 0.01, check=False)
+        assert got.tobytes() == rfs.joint_survival_likelihood(sets, mu, z, 0.01).tobytes()
+    assert seen and all(e is entry for e in seen)  # every call took the canonical path
+    shuffled = sets[::-1].copy()
+    if len(sets) > 1:
+        assert not rfs.is_canonical(shuffled) and not rfs.is_canonical(shuffled, m)
+        ref = rfs.joint_detection_likelihood(sets, mu, z, 0.01)
+        seen.clear()
+        got = rfs.joint_detection_likelihood(shuffled, mu, z, 0.01)
+        assert seen == [None]  # the generic gather
+        np.testing.assert_allclose(got[::-1], ref, rtol=1e-13)
+
+
+def test_is_canonical_by_value():
+    sets = rfs.enumerate_sets(6, 2)
+    assert rfs.is_canonical(sets) and rfs.is_canonical(sets.copy())
+    assert rfs.is_canonical(sets.copy(), 6) and not rfs.is_canonical(sets.copy(), 7)
+    assert not rfs.is_canonical(sets.astype(float)) and not rfs.is_canonical(sets.tolist())
+    assert not rfs.is_canonical(sets[:-1]) and not rfs.is_canonical(sets[:, :1])
+    bad = sets.copy()
+    bad[-1, 1] = 4
+    assert not rfs.is_canonical(bad)
+    assert rfs.is_canonical(np.zeros((1, 0), dtype=np.intp))  # k = 0: one empty set, any m
+    assert rfs.is_canonical(rfs.enumerate_sets(0, 3)) and rfs.is_canonical(rfs.enumerate_sets(3, 5))
+    assert not hasattr(set_enum, "_ALIVE_BY_ID") and not hasattr(set_enum, "_PROJECTIONS")
+    assert not hasattr(rfs, "_PROJECTIONS")
+
+
+def test_sets_of_another_cell_count_raise_by_value():
+    sets = rfs.enumerate_sets(3, 2)
+    for arr in (sets, sets.copy()):
+        with pytest.raises(ValueError, match="enumerates 3 cells"):
+            rfs.joint_detection_likelihood(arr, np.full((2, 4), 0.5), [0, 1], 0.01)
+    d = RFSDistribution.uniform_prior(3, 2)
+    with pytest.raises(ValueError, match="enumerates 3 cells"):
+        d.update_detections(np.full((2, 4), 0.5), [0, 1], 0.01)
+
+
+def test_projection_row_maps_live_on_the_enumeration():
+    rng = np.random.default_rng(15)
+    d = RFSDistribution.uniform_prior(10, 3)
+    d.update(rng.random(d.n_sets) + 0.01)
+    entry = set_enum._enumeration(10, 3)
+    assert d._entry is entry
+    cells = np.array([0, 3, 4, 9])
+    idx = d.projection_index(cells)
+    assert entry.projections[cells.tobytes()][0] is idx
+    other = RFSDistribution.uniform_prior(10, 3)  # every distribution of (m, k) shares them
+    assert other.projection_index(cells) is idx
+    n_maps = len(entry.projections)
+    sets, probs = rfs.project_probs(d.sets.copy(), d.probs, cells)  # a copy: the same map
+    assert len(entry.projections) == n_maps
+    ref_sets, ref_probs = rfs.project_probs(d.sets, d.probs, cells)
+    assert sets is ref_sets and probs.tobytes() == ref_probs.tobytes()
+    assert probs.tobytes() == d.project(cells).probs.tobytes()
+    assert entry.nbytes >= idx.nbytes + entry.sets.nbytes  # counted in the LRU budget
+    # bounded, first in first out
+    fresh = set_enum._Enumeration(*(getattr(entry, f) for f in ("m", "k", "sets", "offsets",
+                                                                  "sizes", "plan")))
+    assert not fresh.projections
+    (field,) = [f for f in dataclasses.fields(fresh) if f.name == "projections"]
+    assert not field.compare and not field.repr  # the cache is not part of the value
+    budget = 2 * idx.nbytes
+    set_enum_budget = set_enum._PROJECTIONS_MAX_BYTES
+    try:
+        set_enum._PROJECTIONS_MAX_BYTES = budget
+        footprints = [np.array(c) for c in ([0, 1], [2, 3], [4, 5], [6, 7])]
+        maps = [fresh.projection(c)[0] for c in footprints]
+        assert list(fresh.projections) == [c.tobytes() for c in footprints[-2:]]
+        for c, m_ in zip(footprints, maps, strict=True):
+            np.testing.assert_array_equal(fresh.projection(c)[0], m_)
+    finally:
+        set_enum._PROJECTIONS_MAX_BYTES = set_enum_budget
