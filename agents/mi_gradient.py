@@ -46,6 +46,7 @@ from scipy.sparse.csgraph import dijkstra
 from hazard_search_env import information
 from hazard_search_env.comms import disk_adjacency
 from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.control import direction
 from hazard_search_env.views import RobotView
 
 from .base import views_for
@@ -181,7 +182,7 @@ class MIGradientPolicy:
                 a = self._fallback(view)
                 self.last_mode[agent] = "explore"
             else:
-                a = g / (norm + view.config.epsilon)  # eq. 23: the env moves k * a
+                a = direction(g, view.config.epsilon)  # eq. 23: the env moves k * a
                 self.last_mode[agent] = "gradient"
             out[agent] = a.astype(np.float32)
         return out

@@ -24,9 +24,9 @@ import numpy as np
 
 from . import information, rfs
 from ._validation import as_float_array
-from .belief import IncorporateResult, new_stamp
+from .belief import IncorporateResult
 from .config import HazardSearchConfig
-from .models import cell_average, cell_average_and_gradient
+from .likelihood import BinaryModel
 from .observation import PixelGrid
 from .quadtree import Quadtree, cells_to_refine
 from .world import Measurement
@@ -43,14 +43,14 @@ class ModelMemo:
     grid's :attr:`Quadtree.structure` and the measurements, not on the belief, so beliefs that
     share a grid structure (always the hazard grid, usually the target tree) share them:
 
-    * a row is remembered per ``(model, structure, point)``; :func:`cell_average` computes each
-      row independently of the others, so a remembered row is the recomputed one bit for bit;
-    * a batch likelihood is remembered per ``(filter, model, p_fp or p_f, k_max, structure,
-      measurement keys)``, computed from the batch in key order, so any two beliefs given the
-      same measurements, in any order, apply the same likelihood bit for bit (eq. 11's order
-      independence, exactly).  A measurement key ``(robot, incarnation, step)`` identifies the
-      reading, so one memo may serve beliefs of different configs, never two different readings
-      under one key.
+    * a row is remembered per ``(model, structure, point)``; :func:`models.cell_average` computes
+      each row independently of the others, so a remembered row is the recomputed one bit for bit;
+    * a batch likelihood is remembered per ``(filter, model, k_max, structure, measurement
+      keys)`` (the :class:`~.likelihood.BinaryModel` holds its kernel and its leak), computed
+      from the batch in key order, so any two beliefs given the same measurements, in any
+      order, apply the same likelihood bit for bit (eq. 11's order independence, exactly).
+      A measurement key ``(robot, incarnation, step)`` identifies the reading, so one memo may
+      serve beliefs of different configs, never two different readings under one key.
 
     The oldest entries are dropped beyond ``max_rows`` and ``max_likelihoods`` (both >= 1);
     pickling drops them all.
@@ -74,8 +74,8 @@ class ModelMemo:
         self.hits: dict[str, int] = {"targets": 0, "hazards": 0}
         self.misses: dict[str, int] = {"targets": 0, "hazards": 0}
 
-    def cell_average(self, model, q: np.ndarray, tree: Quadtree) -> np.ndarray:
-        """``cell_average(model, q, tree.samples)``, ``(n, m)``, a fresh array."""
+    def cell_average(self, model: BinaryModel, q: np.ndarray, tree: Quadtree) -> np.ndarray:
+        """``model.cell_average(q, tree.samples)``, ``(n, m)``, a fresh array."""
         grid_key = (model, tree.structure)
         rows = self._grids.get(grid_key)
         if rows is None:
@@ -89,7 +89,7 @@ class ModelMemo:
             else:
                 out[i] = row
         if missing:
-            new = cell_average(model, q[missing], tree.samples)
+            new = model.cell_average(q[missing], tree.samples)
             new.flags.writeable = False
             out[missing] = new
             for i, row in zip(missing, new, strict=True):
@@ -179,15 +179,14 @@ class ExactBelief:
         hx, hy = c.hazard_cells
         self.hazard_grid = Quadtree(c.width, c.height, c.hazard_cells, min(c.hazard_cell_size),
                                     hx * hy, c.sample_spacing)
-        self._stamp = new_stamp()
         self._targets = rfs.RFSDistribution.uniform_prior(self.tree.n_leaves, c.max_targets,
                                                           kind=c.prior)
         self._hazards = rfs.RFSDistribution.uniform_prior(self.hazard_grid.n_leaves,
                                                           c.max_hazards, kind=c.prior)
         self.log: list[Measurement] = []
         self.keys: set[tuple[int, int, int]] = set()
-        self._sensor = c.sensor_model
-        self._failure = c.failure_model
+        self._detection = c.detection  # eq. 3 with mu (eq. 8)
+        self._failure = c.failure  # eq. 2 with alpha (eq. 7)
         self._cache: dict[object, tuple[object, object]] = {}
         self._memo = ModelMemo() if memo is None else memo
 
@@ -200,7 +199,6 @@ class ExactBelief:
     @targets.setter
     def targets(self, value: rfs.RFSDistribution) -> None:
         self._targets = value
-        self._stamp = new_stamp()
 
     @property
     def hazards(self) -> rfs.RFSDistribution:
@@ -210,12 +208,15 @@ class ExactBelief:
     @hazards.setter
     def hazards(self, value: rfs.RFSDistribution) -> None:
         self._hazards = value
-        self._stamp = new_stamp()
 
     @property
     def version(self) -> tuple:
-        """Changes whenever the state does (see the class notes); equal for a copy."""
-        return (self._stamp, self.tree.version)
+        """Changes whenever the state does (see the class notes); equal for a copy.
+
+        The versions of the tree and of both distributions: each is renewed by every change of
+        its object, and a newly assigned distribution brings a fresh one.
+        """
+        return (self.tree.version, self._targets.version, self._hazards.version)
 
     def _cached(self, name, fn):
         """``fn()``, remembered under ``name`` until the next change of :attr:`version`."""
@@ -251,7 +252,7 @@ class ExactBelief:
     # ---- cell-averaged models on this belief's grids (eqs. 7-8) ---------------------------
     def mu(self, q) -> np.ndarray:
         """``mu (n, m_T)`` on the current target leaves (eq. 8)."""
-        return self._memo.cell_average(self._sensor, _points(q), self.tree)
+        return self._memo.cell_average(self._detection, _points(q), self.tree)
 
     def alpha(self, q) -> np.ndarray:
         """``alpha (n, m_H)`` on the hazard grid (eq. 7)."""
@@ -259,25 +260,22 @@ class ExactBelief:
 
     def mu_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
         """``mu (n, m_T)`` and ``dmu (n, m_T, 2)``."""
-        return cell_average_and_gradient(self._sensor, q, self.tree.samples)
+        return self._detection.cell_average_and_gradient(q, self.tree.samples)
 
     def alpha_and_gradient(self, q) -> tuple[np.ndarray, np.ndarray]:
         """``alpha (n, m_H)`` and ``dalpha (n, m_H, 2)``."""
-        return cell_average_and_gradient(self._failure, q, self.hazard_grid.samples)
+        return self._failure.cell_average_and_gradient(q, self.hazard_grid.samples)
 
     # ---- information (eqs. 6, 15-22) ------------------------------------------------------
     def information(self, q) -> float:
         """``I[X; z]`` of one robot's reading at ``q (2,)`` under this belief (eqs. 6, 15).
 
         Failure is marginalized through the hazard belief, so risk lowers it.  This is the
-        env's reward (:func:`information.single_robot_information` on the memo's rows).
+        env's reward (:func:`information.reading_information` on the memo's rows).
         """
         q = np.asarray(q, dtype=np.float64).reshape(1, 2)
-        c = self.config
-        t, h = self._targets, self._hazards
-        return information.single_robot_information(
-            t.sets, t.probs, h.sets, h.probs, self.mu(q)[0], self.alpha(q)[0],
-            p_fp=c.p_fp, p_f=c.p_f, check=False)
+        return information.reading_information(self._targets, self._hazards, self.mu(q)[0],
+                                               self.alpha(q)[0], self._detection, self._failure)
 
     def information_gradient(self, q, method: str, adjacency=None) -> tuple[np.ndarray, float]:
         """Robot 0's MI gradient under ``method`` and ``I[X; z_0]`` at ``q[0]``.
@@ -327,19 +325,16 @@ class ExactBelief:
         z = np.array([m.z for m in batch], dtype=np.int64)
         f = np.array([m.f for m in batch], dtype=np.int64)
         c = self.config
-        # the model rows come from cell_average and the readings are checked: the likelihoods
-        # skip their own validation.  The keys name everything the likelihoods depend on.
+        # the keys name everything the likelihoods depend on (the model holds its leak)
         self._hazards.update(self._memo.likelihood(
-            ("hazards", self._failure, c.p_f, c.max_hazards, self.hazard_grid.structure, keys),
-            lambda: rfs.joint_survival_likelihood(self._hazards.sets, self.alpha(q), f, c.p_f,
-                                                  check=False)))
+            ("hazards", self._failure, c.max_hazards, self.hazard_grid.structure, keys),
+            lambda: self._failure.joint_likelihood(self._hazards.sets, self.alpha(q), f)))
         working = f == 0
         if working.any():
             self._targets.update(self._memo.likelihood(
-                ("targets", self._sensor, c.p_fp, c.max_targets, self.tree.structure, keys),
-                lambda: rfs.joint_detection_likelihood(self._targets.sets, self.mu(q[working]),
-                                                       z[working], c.p_fp, check=False)))
-        self._stamp = new_stamp()
+                ("targets", self._detection, c.max_targets, self.tree.structure, keys),
+                lambda: self._detection.joint_likelihood(self._targets.sets,
+                                                         self.mu(q[working]), z[working])))
         h1 = self.entropy()
         splits = merges = 0
         if adapt:

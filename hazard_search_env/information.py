@@ -31,6 +31,7 @@ from .mi import (
     mutual_information,
     mutual_information_and_gradient,
     mutual_information_gradient,
+    reading_information,
     single_robot_information,
 )
 
@@ -48,4 +49,5 @@ __all__ = [
     "approximate_gradient",
     "control_step",
     "single_robot_information",
+    "reading_information",
 ]

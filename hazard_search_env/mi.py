@@ -66,6 +66,7 @@ Gathering in Hazardous Environments", IEEE CDC 2012, eqs. (2)-(6), (15)-(22).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -74,6 +75,9 @@ from .footprint import _check_probs, _check_sets, _project, _Projected, _reproje
 from .likelihood import BinaryModel, leak_model
 from .sets import _canonical_entry, _project_entry
 
+if TYPE_CHECKING:
+    from .rfs import RFSDistribution
+
 __all__ = [
     "mutual_information",
     "mutual_information_gradient",
@@ -81,6 +85,7 @@ __all__ = [
     "measurement_information",
     "measurement_information_and_gradient",
     "single_robot_information",
+    "reading_information",
 ]
 
 _MAX_ROBOTS = 20  # 2^n joint measurements are enumerated exactly
@@ -555,7 +560,31 @@ def single_robot_information(
         mu_i, alpha_i = mu[0], alpha[0]
     else:
         ts, hs, phi, psi = target_sets, hazard_sets, target_probs, hazard_probs
-    detection, failure = leak_model(p_fp), leak_model(p_f)
+    return _reading_information(ts, phi, hs, psi, mu_i, alpha_i, leak_model(p_fp),
+                                leak_model(p_f))
+
+
+def reading_information(targets: RFSDistribution, hazards: RFSDistribution, mu_i: np.ndarray,
+                        alpha_i: np.ndarray, detection: BinaryModel, failure: BinaryModel
+                        ) -> float:
+    """:func:`single_robot_information` of two distributions, for a belief's own queries.
+
+    The distributions are valid by construction (canonical sets, normalized probabilities), so
+    only the rows' shapes are checked; ``mu_i (m_T,)`` and ``alpha_i (m_H,)`` are the cell
+    averages of ``detection`` and ``failure`` (eqs. 7-8) at the robot's position, whose leaks
+    ``p_fp`` and ``p_f`` enter eqs. 2-3.  The same arithmetic as
+    ``single_robot_information(..., check=False)``, bit for bit.
+    """
+    if mu_i.shape != (targets.n_cells,) or alpha_i.shape != (hazards.n_cells,):
+        raise ValueError(f"mu_i must have shape ({targets.n_cells},) and alpha_i "
+                         f"({hazards.n_cells},), got {mu_i.shape} and {alpha_i.shape}")
+    return _reading_information(targets.sets, targets.probs, hazards.sets, hazards.probs, mu_i,
+                                alpha_i, detection, failure)
+
+
+def _reading_information(ts, phi, hs, psi, mu_i, alpha_i, detection: BinaryModel,
+                         failure: BinaryModel) -> float:
+    """The computation of :func:`single_robot_information` on checked (or trusted) inputs."""
     entry_t = _canonical_entry(ts, mu_i.shape[0])
     entry_h = None if entry_t is None else _canonical_entry(hs, alpha_i.shape[0])
     if entry_h is not None:

@@ -22,6 +22,7 @@ from math import comb
 
 import numpy as np
 
+from ._stamps import new_stamp
 from ._validation import as_float_array, check_scalar
 from .likelihood import (
     _detection,
@@ -158,6 +159,9 @@ class RFSDistribution:
         ``(S,)`` probabilities, normalized after every operation.
     n_cells, max_size : int
         ``m`` and ``k``.
+    version : int
+        Renewed by every in-place update (and fresh for a new distribution); a copy keeps it.
+        Caches of anything derived from ``probs`` key on it.
 
     Notes
     -----
@@ -168,7 +172,7 @@ class RFSDistribution:
     unlikely evidence stay at 0 (renormalization every update keeps the rest exact).
     """
 
-    __slots__ = ("sets", "probs", "n_cells", "max_size", "_entry")
+    __slots__ = ("sets", "probs", "n_cells", "max_size", "_entry", "version")
 
     def __init__(self, sets, probs, n_cells: int | None = None):
         arr = _as_sets("sets", sets)
@@ -210,6 +214,7 @@ class RFSDistribution:
         self._entry = entry  # keeps the shared enumeration (and its fast paths) alive
         self.sets = entry.sets
         self.probs = canon
+        self.version = new_stamp()
         self.n_cells = m
         self.max_size = k
 
@@ -221,6 +226,7 @@ class RFSDistribution:
         obj._entry = _enumeration(n_cells, max_size)
         obj.sets = obj._entry.sets
         obj.probs = probs
+        obj.version = new_stamp()
         obj.n_cells = n_cells
         obj.max_size = max_size
         return obj
@@ -271,8 +277,11 @@ class RFSDistribution:
         return (RFSDistribution._from_canonical, (self.n_cells, self.max_size, self.probs))
 
     def copy(self) -> RFSDistribution:
-        """An exact, independent copy (``probs`` copied; the read-only ``sets`` are shared)."""
-        return RFSDistribution._from_canonical(self.n_cells, self.max_size, self.probs.copy())
+        """An exact, independent copy (``probs`` copied; the read-only ``sets`` are shared); it
+        keeps the version, since it holds the same state."""
+        new = RFSDistribution._from_canonical(self.n_cells, self.max_size, self.probs.copy())
+        new.version = self.version
+        return new
 
     def __repr__(self) -> str:
         return (
@@ -307,6 +316,7 @@ class RFSDistribution:
             the prior is zero everywhere (the posterior would be 0/0); the distribution is then
             left unchanged.
         """
+        self.version = new_stamp()  # in place: the state changes
         lik = np.asarray(likelihood, dtype=np.float64)
         if lik.shape != self.probs.shape:
             raise ValueError(f"likelihood must have shape {self.probs.shape}, got {lik.shape}")
@@ -335,6 +345,7 @@ class RFSDistribution:
         ``ValueError`` for NaN, ``+inf``, a wrong shape, or an all ``-inf`` likelihood (or
         one that is ``-inf`` wherever the prior is positive).
         """
+        self.version = new_stamp()  # in place: the state changes
         ll = np.asarray(log_likelihood, dtype=np.float64)
         if ll.shape != self.probs.shape:
             raise ValueError(f"log_likelihood must have shape {self.probs.shape}, got {ll.shape}")
@@ -414,6 +425,7 @@ class RFSDistribution:
         as ``phi_{t-1}(X) P(z | V(X)) / sum_V P(z | V) phi_{t-1}(V)`` (no ``0/0`` for empty
         ``V``), which equals the full update with the likelihood gathered to all sets.
         """
+        self.version = new_stamp()  # in place: the state changes
         idx, f_m, f_k = self._projection(cells)
         lik = np.asarray(likelihood, dtype=np.float64)
         size = n_sets(f_m, f_k)

@@ -13,6 +13,7 @@ import numpy as np
 
 from ._validation import as_float_array
 from .config import HazardSearchConfig
+from .control import displacement
 
 __all__ = ["Measurement", "World", "start_positions"]
 
@@ -88,6 +89,8 @@ class World:
         self.rng = rng
         self.sensor = config.sensor_model
         self.failure = config.failure_model
+        self.detection_model = config.detection  # eq. 3 over the true targets
+        self.failure_likelihood = config.failure  # eq. 2 over the true hazards
         self.targets = (self._draw_targets() if targets is None
                         else self._check_points("targets", targets, config.max_targets))
         self.hazards = (self._draw_hazards() if hazards is None
@@ -148,26 +151,25 @@ class World:
 
     # ---- dynamics and sensing -----------------------------------------------------------------
     def move(self, actions: np.ndarray) -> None:
-        """Move every robot by ``k a / max(1, |a|)``, clipped to the world (``actions (n, 2)``)."""
-        a = np.asarray(actions, dtype=np.float64)
-        norm = np.maximum(1.0, np.linalg.norm(a, axis=1, keepdims=True))
+        """Move every robot by ``k a / max(1, |a|)`` (:func:`.control.displacement`), clipped
+        to the world (``actions (n, 2)``)."""
         self.positions = clip_to_world(
-            self.positions + self.config.step_size * a / norm, self.config
+            self.positions + displacement(actions, self.config.step_size), self.config
         )
         for traj, p in zip(self.trajectories, self.positions, strict=True):
             traj.append(tuple(p))
 
     def failure_probability(self, q=None) -> np.ndarray:
-        """``1 - (1 - p_f) prod_h (1 - g_h(q_i, h))`` over the true hazards, ``(n,)``."""
-        q = self.positions if q is None else np.asarray(q, dtype=np.float64)
-        survive = np.prod(1.0 - self.failure(q, self.hazards), axis=1) if len(self.hazards) else 1.0
-        return 1.0 - (1.0 - self.config.p_f) * survive
+        """``1 - (1 - p_f) prod_h (1 - g_h(q_i, h))`` over the true hazards, ``(n,)`` (eq. 2
+        on the truth, through the same :class:`.likelihood.BinaryModel` the filters use)."""
+        q = self.positions if q is None else q
+        return self.failure_likelihood.event_probability(q, self.hazards)
 
     def detection_probability(self, q=None) -> np.ndarray:
-        """``1 - (1 - p_fp) prod_x (1 - g_s(q_i, x))`` over the true targets, ``(n,)``."""
-        q = self.positions if q is None else np.asarray(q, dtype=np.float64)
-        miss = np.prod(1.0 - self.sensor(q, self.targets), axis=1) if len(self.targets) else 1.0
-        return 1.0 - (1.0 - self.config.p_fp) * miss
+        """``1 - (1 - p_fp) prod_x (1 - g_s(q_i, x))`` over the true targets, ``(n,)`` (eq. 3
+        on the truth)."""
+        q = self.positions if q is None else q
+        return self.detection_model.event_probability(q, self.targets)
 
     def sense(self) -> tuple[np.ndarray, np.ndarray]:
         """Sample failures ``f`` then detections ``z`` (0 for failed robots), both ``(n,) int``.

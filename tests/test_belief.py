@@ -12,7 +12,7 @@ from hazard_search_env import hazard_search_v0
 from hazard_search_env.belief import Belief
 from hazard_search_env.comms import Communication, disk_adjacency
 from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.estimator import ExactBelief, Estimator
+from hazard_search_env.estimator import Estimator, ExactBelief
 from hazard_search_env.rfs import RFSDistribution
 from hazard_search_env.views import ReadOnlyBelief, RobotView
 from hazard_search_env.world import Measurement
@@ -157,7 +157,7 @@ def test_a_belief_swapped_for_a_deep_copy_gives_an_identical_episode():
                           [infos[a]["entropy"] for a in infos]))
         return trace, env
 
-    (ref, env_ref), (swapped, env_sw) = episode(-1), episode(25)
+    (ref, env_ref), (swapped, _) = episode(-1), episode(25)
     assert env_ref.world.failures.sum() + sum(max(h) > 4 for h in env_ref.cells_history) > 0
     for a, b in zip(ref, swapped, strict=True):
         for x, y in zip(a, b, strict=True):
