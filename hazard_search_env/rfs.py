@@ -240,7 +240,7 @@ class RFSDistribution:
         n_cells, max_size : int
             ``m >= 0`` and ``k >= 0``.
         kind : {"cardinality", "sets"} or array_like of shape (max_size + 1,)
-            ``"cardinality"`` (the DESIGN default): uniform over the cardinality ``0..k``, then
+            ``"cardinality"`` (the default): uniform over the cardinality ``0..k``, then
             uniform over the sets of each cardinality.  ``"sets"``: uniform over all sets.  An
             array: non-negative weights of each cardinality (normalized), uniform within each.
             Cardinalities with no sets (``n > m``) get no mass; the others are renormalized.
