@@ -198,3 +198,37 @@ def test_route_delivers_notices_and_exchanges_in_one_place():
     assert sorted(m.robot for m in batches[3]) == [0, 1]  # the notice and robot 0's reading
     assert not adj[1].any()  # a failed robot does not communicate
     assert c.own_logs[1] == []  # and its unshared log is lost
+
+
+def test_in_place_updates_of_a_distribution_renew_the_belief_version():
+    b = ExactBelief(HazardSearchConfig(**SMALL))
+    occ = b.target_occupancy()
+    v = b.version
+    lik = np.ones(b.targets.n_sets)
+    lik[1] = 50.0  # favour a target in cell 0
+    b.targets.update(lik)  # in place, through the distribution's own method
+    assert b.version != v
+    assert b.target_occupancy()[0] > occ[0]
+    d = b.targets
+    assert d.copy().version == d.version
+    assert pickle.loads(pickle.dumps(d)).version != d.version
+
+
+def test_reading_information_equals_the_array_api_bit_for_bit():
+    from hazard_search_env import information
+
+    env = hazard_search_v0.parallel_env(**SMALL)
+    env.reset(seed=4)
+    for _ in range(15):
+        env.step({a: np.array([0.8, 0.5]) for a in env.agents})
+    b = env.beliefs[0]
+    cfg = env.config
+    q = env.world.positions[:1]
+    mu, alpha = b.mu(q)[0], b.alpha(q)[0]
+    t, h = b.targets, b.hazards
+    typed = information.reading_information(t, h, mu, alpha, cfg.detection, cfg.failure)
+    arrays = information.single_robot_information(t.sets, t.probs, h.sets, h.probs, mu, alpha,
+                                                  p_fp=cfg.p_fp, p_f=cfg.p_f, check=False)
+    assert typed == arrays == b.information(q[0]) > 0
+    with pytest.raises(ValueError, match="mu_i must have shape"):
+        information.reading_information(t, h, mu[:-1], alpha, cfg.detection, cfg.failure)
