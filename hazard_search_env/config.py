@@ -2,9 +2,9 @@
 
 Defaults follow Sec. VI of the paper where it says, and our documented choices where it is silent
 (``docs/design.md``, "Defaults").  Every field is checked in ``__post_init__``; a bad value raises
-``ValueError`` naming the field and its allowed range.  Derived objects (the point models, the grid sizes) are properties, never stored
-copies.  ``to_dict``/``from_dict`` round-trip the config (for saving it next to a trained model);
-an unknown key raises.
+``ValueError`` naming the field and its allowed range.  Derived objects (the point models, the
+binary models, the grid sizes) are properties, never stored copies.  ``to_dict``/``from_dict``
+round-trip the config (for saving it next to a trained model); an unknown key raises.
 """
 
 from __future__ import annotations

@@ -229,18 +229,22 @@ class HazardSearchParallelEnv(ParallelEnv):
         world = self.world
         self.t += 1
         t = self.t
+        # move
         world.move(a)
         q = world.positions.copy()
+        # reward: the information of each coming reading under the beliefs before this step
         self._prefetch_models(q)
         gain = self._information_gains(q)
+        # sense: failures, then detections
         f, z = world.sense()
         failed = f.astype(bool)
-        meas = [Measurement((i, int(world.incarnation[i]), t), (float(q[i, 0]), float(q[i, 1])),
-                            int(z[i]), int(f[i])) for i in range(cfg.n_robots)]
+        meas = world.readings(t, f, z)
+        # communicate (Alg. 1), incorporate, replace the failed robots
         batches = self._communicate(q, meas, failed)
         stats = self._incorporate(batches, failed)
         r = self._rewards(gain, stats, failed)
         self._replace(failed)
+        # observe
         self._failed = failed
         self._step_stats = stats
         for i, e in enumerate(self.estimators):

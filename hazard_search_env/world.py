@@ -183,6 +183,14 @@ class World:
         self.failures += f
         return f, z
 
+    def readings(self, t: int, f: np.ndarray, z: np.ndarray) -> list[Measurement]:
+        """Step ``t``'s readings as :class:`Measurement` records, one per robot, keyed
+        ``(robot, incarnation, t)`` at the robots' current positions (where a failed robot
+        failed)."""
+        q = self.positions
+        return [Measurement((i, int(self.incarnation[i]), t), (float(q[i, 0]), float(q[i, 1])),
+                            int(z[i]), int(f[i])) for i in range(self.config.n_robots)]
+
     def replace(self, i: int) -> None:
         """Replace failed robot ``i`` by a new one at the base station (new incarnation)."""
         self.incarnation[i] += 1
