@@ -79,6 +79,12 @@ class Belief(Protocol):
 
     # ---- cells ----------------------------------------------------------------------------
     @property
+    def cells_key(self) -> object:
+        """A hashable key of the cells: beliefs with equal keys have identical target and
+        hazard cells, hence identical model rows (the env asks one of them per step)."""
+        ...
+
+    @property
     def target_bounds(self) -> np.ndarray:
         """``(m_T, 4)`` target cells ``[x0, y0, x1, y1]`` in label order (read-only)."""
         ...

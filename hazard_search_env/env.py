@@ -328,15 +328,20 @@ class HazardSearchParallelEnv(ParallelEnv):
                 self.estimators[i] = self.base_estimator.copy()
 
     def _prefetch_models(self, q: np.ndarray) -> None:
-        """Ask every belief for this step's ``mu`` and ``alpha`` rows at once.
+        """Ask one belief per distinct set of cells (``cells_key``) for this step's ``mu`` and
+        ``alpha`` rows at once.
 
         The env's beliefs share one :class:`ModelMemo`, so the rows are computed in one call
         per distinct grid; the rewards and updates that follow look them up instead of
         computing them one robot at a time.
         """
         self.base_estimator.alpha(q)  # the hazard grid is the same for every belief
-        for e in dict.fromkeys((*self.estimators, self.base_estimator)):
-            e.mu(q)
+        seen = set()
+        for e in (*self.estimators, self.base_estimator):
+            key = e.cells_key
+            if key not in seen:
+                seen.add(key)
+                e.mu(q)
 
     # ---- information and views ----------------------------------------------------------------
     def information_gain(self, i: int, q=None) -> float:

@@ -220,7 +220,7 @@ class ExactBelief:
 
     def _cached(self, name, fn):
         """``fn()``, remembered under ``name`` until the next change of :attr:`version`."""
-        version = self.version
+        version = (self.tree.version, self._targets.version, self._hazards.version)  # inlined
         hit = self._cache.get(name)
         if hit is not None and hit[0] == version:
             return hit[1]
@@ -229,6 +229,11 @@ class ExactBelief:
         return value
 
     # ---- cells ------------------------------------------------------------------------------
+    @property
+    def cells_key(self) -> tuple:
+        """The tree's :attr:`Quadtree.structure`: equal keys, equal cells (and model rows)."""
+        return self.tree.structure
+
     @property
     def target_bounds(self) -> np.ndarray:
         """``(m_T, 4)`` leaf bounds in label order (read-only)."""
@@ -322,14 +327,14 @@ class ExactBelief:
             bad = {getattr(m, name) for m in batch} - {0, 1}
             if bad:
                 raise ValueError(f"measurement {name} must be 0 or 1, got {sorted(bad, key=repr)}")
-        z = np.array([m.z for m in batch], dtype=np.int64)
-        f = np.array([m.f for m in batch], dtype=np.int64)
+        z = np.array([m.z for m in batch], dtype=bool)  # 0/1, checked above
+        f = np.array([m.f for m in batch], dtype=bool)
         c = self.config
         # the keys name everything the likelihoods depend on (the model holds its leak)
         self._hazards.update(self._memo.likelihood(
             ("hazards", self._failure, c.max_hazards, self.hazard_grid.structure, keys),
             lambda: self._failure.joint_likelihood(self._hazards.sets, self.alpha(q), f)))
-        working = f == 0
+        working = ~f
         if working.any():
             self._targets.update(self._memo.likelihood(
                 ("targets", self._detection, c.max_targets, self.tree.structure, keys),

@@ -52,7 +52,7 @@ __all__ = [
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BinaryModel:
     """A binary reading whose *event* (a detection, eq. 3; a failure, eq. 2) is a noisy OR.
 
@@ -70,9 +70,9 @@ class BinaryModel:
 
     Notes
     -----
-    Frozen and hashable (a frozen :class:`~hazard_search_env.models.TruncatedGaussian` and a
-    float), so it can name the model in memo keys.  Every method keeps the floating-point
-    operations, and their order, of the code it replaces.
+    Frozen and hashable by value (equal kernel and leak, equal models), so it can name the model
+    in memo keys; the hash is computed once, since memo lookups hash it on every step.  Every
+    method keeps the floating-point operations, and their order, of the code it replaces.
     """
 
     kernel: TruncatedGaussian | None
@@ -82,6 +82,17 @@ class BinaryModel:
         if self.kernel is not None and not isinstance(self.kernel, TruncatedGaussian):
             raise ValueError(f"kernel must be a TruncatedGaussian or None, got {self.kernel!r}")
         object.__setattr__(self, "leak", check_scalar("leak", self.leak, low=0.0, high=1.0))
+        object.__setattr__(self, "_hash", hash((self.kernel, self.leak)))
+
+    def __eq__(self, other) -> bool:
+        if other is self:
+            return True
+        if not isinstance(other, BinaryModel):
+            return NotImplemented
+        return self.kernel == other.kernel and self.leak == other.leak
+
+    def __hash__(self) -> int:
+        return self._hash
 
     def quiet(self, product):
         """``P(no event | S) = (1 - leak) * product`` given ``product = prod_s (1 - p_s)``.
@@ -333,13 +344,28 @@ def _prep_joint(probs, outcome, p_other, mask, names, check=True):
         o = np.asarray(outcome) == 1
         return np.asarray(probs), o, float(p_other), np.ones(o.shape[0], dtype=bool)
     probs_name, outcome_name, p_name, mask_name = names
-    p = as_float_array(probs_name, probs, ndim=2)
-    check_probability_array(probs_name, p)
+    p = _unit_rows(probs_name, probs)
     n = p.shape[0]
     o = _check_binary(outcome_name, outcome, n)
     pf = check_scalar(p_name, p_other, low=0.0, high=1.0)
     keep = np.ones(n, dtype=bool) if mask is None else _check_binary(mask_name, mask, n)
     return p, o, pf, keep
+
+
+def _unit_rows(name: str, probs) -> np.ndarray:
+    """``probs`` as a 2-D float64 array with every entry in ``[0, 1]`` (so finite), or a
+    ``ValueError`` naming ``name``; two reductions, since this runs on every batch."""
+    try:
+        p = np.asarray(probs, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array, got {type(probs).__name__}") from exc
+    if p.ndim != 2:
+        raise ValueError(f"{name} must have 2 dimensions, got shape {p.shape}")
+    if p.size and not (p.min() >= 0.0 and p.max() <= 1.0):  # False for NaN as well
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"{name} must be finite (no NaN or inf)")
+        check_probability_array(name, p)
+    return p
 
 
 def _joint(sets, probs, outcomes, leak, *, log, check, names, entry=None) -> np.ndarray:

@@ -232,3 +232,16 @@ def test_reading_information_equals_the_array_api_bit_for_bit():
     assert typed == arrays == b.information(q[0]) > 0
     with pytest.raises(ValueError, match="mu_i must have shape"):
         information.reading_information(t, h, mu[:-1], alpha, cfg.detection, cfg.failure)
+
+
+def test_models_and_cells_name_memo_keys_by_value():
+    cfg = HazardSearchConfig(**SMALL)
+    assert cfg.detection == HazardSearchConfig(**SMALL).detection
+    assert hash(cfg.detection) == hash(HazardSearchConfig(**SMALL).detection)
+    assert cfg.detection != cfg.replace(p_fp=0.02).detection
+    assert cfg.detection != cfg.failure
+    a, b = ExactBelief(cfg), ExactBelief(cfg)
+    assert a.cells_key == b.cells_key
+    for t in range(1, 30):
+        a.incorporate([reading(0, t, (2.6, 2.6), z=1)])
+    assert a.n_target_cells > 4 and a.cells_key != b.cells_key
