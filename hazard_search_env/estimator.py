@@ -198,7 +198,7 @@ class ExactBelief:
 
     @targets.setter
     def targets(self, value: rfs.RFSDistribution) -> None:
-        self._targets = value
+        self._targets = _matching("targets", value, self.tree.n_leaves, self.config.max_targets)
 
     @property
     def hazards(self) -> rfs.RFSDistribution:
@@ -207,7 +207,8 @@ class ExactBelief:
 
     @hazards.setter
     def hazards(self, value: rfs.RFSDistribution) -> None:
-        self._hazards = value
+        self._hazards = _matching("hazards", value, self.hazard_grid.n_leaves,
+                                  self.config.max_hazards)
 
     @property
     def version(self) -> tuple:
@@ -362,7 +363,7 @@ class ExactBelief:
             group = next((g for g in self.tree.sibling_groups() if np.all(occ[g] < c.tau_e)), None)
             if group is None:
                 break
-            self.targets = self._targets.merge_cells(group)
+            self._targets = self._targets.merge_cells(group)  # the tree follows at once
             self.tree.merge(group)
             merges += 1
         splits = 0
@@ -372,7 +373,7 @@ class ExactBelief:
                           if self.tree.can_split(int(j))), None)
             if label is None:
                 break
-            self.targets = self._targets.split_cell(
+            self._targets = self._targets.split_cell(
                 label, 4, rule=c.refine_rule, multi_share=c.conserving_multi_share
             )
             self.tree.split(label)
@@ -437,6 +438,16 @@ class ExactBelief:
 
 #: The exact belief's earlier name.
 Estimator = ExactBelief
+
+
+def _matching(name: str, dist, n_cells: int, max_size: int) -> rfs.RFSDistribution:
+    """``dist`` if it is a distribution over this belief's cells, else a ``ValueError``."""
+    if not isinstance(dist, rfs.RFSDistribution):
+        raise ValueError(f"{name} must be an RFSDistribution, got {type(dist).__name__}")
+    if (dist.n_cells, dist.max_size) != (n_cells, max_size):
+        raise ValueError(f"{name} must have n_cells={n_cells} and max_size={max_size} (the "
+                         f"belief's cells), got {dist.n_cells} and {dist.max_size}")
+    return dist
 
 
 def _points(q) -> np.ndarray:

@@ -67,6 +67,10 @@ def test_version_changes_with_every_state_change_and_caches_follow_it():
     np.testing.assert_array_equal(b.target_occupancy(), 0.0)
     b.hazards = RFSDistribution(b.hazards.sets, np.eye(b.hazards.n_sets)[1])
     assert b.hazard_occupancy()[0] == 1.0
+    with pytest.raises(ValueError, match="targets must have n_cells="):
+        b.targets = RFSDistribution.uniform_prior(b.n_target_cells + 1, 2)
+    with pytest.raises(ValueError, match="hazards must be an RFSDistribution"):
+        b.hazards = np.ones(3)
     # grid adaptation changes it too
     b = ExactBelief(cfg)
     v2 = b.version
