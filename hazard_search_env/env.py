@@ -66,11 +66,18 @@ class HazardSearchParallelEnv(ParallelEnv):
     once every robot's target entropy is below ``confidence_entropy`` nats.
 
     ## Info
-    Per agent: ``entropy`` (nats), ``expected_targets``, ``map_targets`` (positions),
-    ``ospa`` and ``gospa`` (c = 10 m, p = 1; every ``metrics_every`` steps and at the last step,
-    else the last value), ``n_true_targets``, ``failed`` (this step), ``failures`` (so far),
-    ``n_cells``, ``splits``/``merges`` (this step), ``position``, and ``comm_graph`` (the
-    step's adjacency over robots, ``(n, n)`` bool).  The truth appears only here.
+    Per agent, the same keys, shapes and dtypes at reset and at every step (so Gymnasium's
+    vector envs, TorchRL, SuperSuit and RLlib can stack them): ``entropy`` (float, nats),
+    ``expected_targets`` (float), ``map_targets`` (``(max_targets, 2)`` float64: the positions
+    of the target-set estimate, the marginal MAP, in its first ``n_map_targets`` rows, ``-1``
+    (outside the world) below; ``info["map_targets"][:info["n_map_targets"]]`` is the
+    estimate; not NaN, which would fail the checkers' determinism tests), ``n_map_targets``
+    (int), ``ospa`` and ``gospa`` (float, m; c = 10 m, p = 1, of the unpadded estimate; every
+    ``metrics_every`` steps and at the last step, else the last value), ``n_true_targets``
+    (int), ``failed`` (bool, this step), ``failures`` (int, so far), ``n_cells`` (int),
+    ``splits``/``merges`` (int, this step), ``position`` (``(2,)`` float64, m), and
+    ``comm_graph`` (the step's adjacency over robots, ``(n, n)`` bool).  The truth appears only
+    here.
 
     ## Beliefs and views
     ``env.beliefs[i]`` (also ``env.estimators[i]``) is robot ``i``'s belief, a
@@ -426,23 +433,32 @@ class HazardSearchParallelEnv(ParallelEnv):
             self._last_metrics.append(done[key])
 
     def _info(self, i: int) -> dict:
+        """Robot ``i``'s info: the same keys, shapes and dtypes at reset and at every step
+        (see ``## Info``), so vector envs and tensor wrappers can stack it."""
         e = self.estimators[i]
         s = self._step_stats[i]
         o, g = self._last_metrics[i]
+        est = e.map_positions()
+        n_est = int(est.shape[0])
+        # padded to max_targets rows with -1 (outside the world); not NaN, which compares unequal
+        # to itself and so fails the determinism checks of PettingZoo's and Gymnasium's checkers
+        map_targets = np.full((self.config.max_targets, 2), -1.0, dtype=np.float64)
+        map_targets[:n_est] = est
         return {
             "entropy": float(e.entropy()),
-            "expected_targets": e.expected_targets(),
-            "map_targets": e.map_positions().copy(),
+            "expected_targets": float(e.expected_targets()),
+            "map_targets": map_targets,
+            "n_map_targets": n_est,
             "ospa": float(o),
             "gospa": float(g),
-            "n_true_targets": len(self.world.targets),
+            "n_true_targets": int(len(self.world.targets)),
             "failed": bool(self._failed[i]),
             "failures": int(self.world.failures[i]),
             "n_cells": int(e.n_target_cells),
-            "splits": s.splits,
-            "merges": s.merges,
-            "position": self.world.positions[i].copy(),
-            "comm_graph": self._last_adjacency.copy(),
+            "splits": int(s.splits),
+            "merges": int(s.merges),
+            "position": np.array(self.world.positions[i], dtype=np.float64),
+            "comm_graph": np.array(self._last_adjacency, dtype=bool),
         }
 
     # ---- rendering -------------------------------------------------------------------------------
