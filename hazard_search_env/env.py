@@ -462,8 +462,20 @@ class HazardSearchParallelEnv(ParallelEnv):
         }
 
     # ---- rendering -------------------------------------------------------------------------------
-    def render(self):
-        if self.render_mode is None:
+    def render(self, mode: str | None = None):
+        """Draw robot 0's belief and the truth: an ``(H, W, 3) uint8`` frame for
+        ``"rgb_array"``, a window for ``"human"`` (a warning, and no window, when matplotlib
+        has no interactive backend, e.g. with no display); ``None`` without a render mode.
+
+        ``mode`` (optional) overrides ``render_mode`` for this call; ``None`` keeps it, which
+        is what wrappers that pass their own ``render_mode`` along (RLlib's
+        ``ParallelPettingZooEnv.render``) send by default.
+        """
+        if mode is not None and mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render mode must be one of {self.metadata['render_modes']} or "
+                             f"None, got {mode!r}")
+        mode = self.render_mode if mode is None else mode
+        if mode is None:
             return None
         if self.world is None:
             raise RuntimeError("render() called before reset()")
@@ -472,7 +484,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         self._fig = render_frame(self.world, self.estimators[0], self.entropy_history[0],
                                  self.cells_history[0], fig=self._fig, step=self.t)
         frame = figure_to_rgb(self._fig)
-        if self.render_mode == "rgb_array":
+        if mode == "rgb_array":
             return frame
         if self._viewer is None:
             from .rendering import HumanViewer

@@ -7,6 +7,7 @@ Works with no display (the Agg canvas is used to rasterize).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import matplotlib
@@ -15,7 +16,8 @@ from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-__all__ = ["draw_cells", "draw_scene", "render_frame", "figure_to_rgb", "fig6", "HumanViewer"]
+__all__ = ["draw_cells", "draw_scene", "render_frame", "figure_to_rgb", "fig6", "HumanViewer",
+           "failure_points"]
 
 TARGET_COLOR = "#f28e2b"
 HAZARD_COLOR = "#d62728"
@@ -33,58 +35,125 @@ def draw_cells(ax, bounds: np.ndarray, values: np.ndarray, cmap: str = "Greys",
     return pc
 
 
+ESTIMATE_COLOR = "#1f77b4"
+FAILURE_COLOR = "#000000"
+
+
+def failure_points(world) -> np.ndarray:
+    """Where robots failed, ``(F, 2)``: the last point of each path before a replacement (the
+    paths are broken by a NaN row at every failure)."""
+    pts = []
+    for traj in world.trajectories:
+        t = np.asarray(traj, dtype=np.float64)
+        gap = np.flatnonzero(np.isnan(t[:, 0]))
+        pts.extend(t[g - 1] for g in gap if g > 0)
+    return np.array(pts, dtype=np.float64).reshape(-1, 2)
+
+
+def _plot_truth(ax, world, estimator=None, *, targets=True, hazards=True, failures=True,
+                ms: float = 7.0) -> None:
+    """True targets and hazards, the target-set estimate and the failure points, labelled."""
+    if targets and len(world.targets):
+        ax.plot(world.targets[:, 0], world.targets[:, 1], "D", color=TARGET_COLOR, ms=ms,
+                mec="k", ls="none", label="true target")
+    if estimator is not None:
+        est = np.asarray(estimator.map_positions()).reshape(-1, 2)
+        if len(est):
+            ax.plot(est[:, 0], est[:, 1], "+", color=ESTIMATE_COLOR, ms=ms + 3, mew=2.0,
+                    ls="none", label="estimate (marginal MAP)")
+    if hazards and len(world.hazards):
+        ax.plot(world.hazards[:, 0], world.hazards[:, 1], "s", color=HAZARD_COLOR, ms=ms,
+                mec="k", ls="none", label="true hazard")
+    if failures:
+        fp = failure_points(world)
+        if len(fp):
+            ax.plot(fp[:, 0], fp[:, 1], "x", color=FAILURE_COLOR, ms=ms, mew=1.8, ls="none",
+                    label=f"robot failure ({len(fp)})")
+
+
+def _legend(ax, fontsize: float = 6.0, loc: str = "upper right") -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, fontsize=fontsize, loc=loc, framealpha=0.8,
+                  handlelength=1.2, borderpad=0.3, labelspacing=0.25)
+
+
 def draw_scene(ax, world, estimator, *, show_footprints: bool = True,
-               show_hazard_belief: bool = True, title: str | None = None) -> None:
-    """The world as in Fig. 1: target cells by occupancy, hazard belief, robots, truth, paths."""
+               show_hazard_belief: bool = True, title: str | None = None,
+               show_estimate: bool = True, legend: bool = True) -> PatchCollection:
+    """The world as in Fig. 1: target cells by occupancy, hazard belief, robots, truth, the
+    estimate, failures, paths and footprints, with a legend.  Returns the target-occupancy
+    collection (for a colourbar)."""
     cfg = world.config
-    draw_cells(ax, estimator.target_bounds, estimator.target_occupancy())
+    pc = draw_cells(ax, estimator.target_bounds, estimator.target_occupancy())
     if show_hazard_belief:
         occ_h = estimator.hazard_occupancy()
         keep = occ_h > 0.05
         if keep.any():
             draw_cells(ax, estimator.hazard_bounds[keep], occ_h[keep], cmap="Reds",
                        alpha=0.45, edgecolor="none")
-    for traj in world.trajectories:
+            ax.add_patch(Rectangle((0, 0), 0, 0, color="#f4a582", label="hazard belief > 0.05"))
+    for k, traj in enumerate(world.trajectories):
         t = np.asarray(traj)
-        ax.plot(t[:, 0], t[:, 1], "-", color=ROBOT_COLOR, lw=0.8, alpha=0.7)
-    if len(world.targets):
-        ax.plot(world.targets[:, 0], world.targets[:, 1], "D", color=TARGET_COLOR, ms=7,
-                mec="k", label="target")
-    if len(world.hazards):
-        ax.plot(world.hazards[:, 0], world.hazards[:, 1], "s", color=HAZARD_COLOR, ms=7,
-                mec="k", label="hazard")
+        ax.plot(t[:, 0], t[:, 1], "-", color=ROBOT_COLOR, lw=0.8, alpha=0.7,
+                label="robot path" if k == 0 else None)
+    _plot_truth(ax, world, estimator if show_estimate else None)
     p = world.positions
-    ax.plot(p[:, 0], p[:, 1], "s", color=ROBOT_COLOR, ms=6, mec="k", label="robot")
+    ax.plot(p[:, 0], p[:, 1], "s", color=ROBOT_COLOR, ms=6, mec="k", ls="none", label="robot")
     if show_footprints:
-        for q in p:
+        for k, q in enumerate(p):
             ax.add_patch(Circle(q, cfg.sensor_radius, fill=False, ec=ROBOT_COLOR, lw=0.6,
-                                alpha=0.6))
-    ax.plot(*cfg.base_station, "^", color="tab:blue", ms=8, mec="k", label="base")
+                                alpha=0.6,
+                                label=f"sensor footprint (R = {cfg.sensor_radius:g} m)"
+                                if k == 0 else None))
+    ax.plot(*cfg.base_station, "^", color="tab:blue", ms=8, mec="k", ls="none",
+            label="base station")
     ax.set_xlim(0, cfg.width)
     ax.set_ylim(0, cfg.height)
     ax.set_aspect("equal")
+    ax.set_xlabel("x (m)", fontsize=7)
+    ax.set_ylabel("y (m)", fontsize=7)
+    ax.tick_params(labelsize=7)
     if title:
         ax.set_title(title, fontsize=9)
+    if legend:
+        _legend(ax)
+    return pc
+
+
+def _colorbar(fig, mappable, ax, label: str) -> None:
+    cb = fig.colorbar(mappable, ax=ax, fraction=0.046, pad=0.03)
+    cb.set_label(label, fontsize=7)
+    cb.ax.tick_params(labelsize=6)
 
 
 def _entropy_panel(ax, entropy: Sequence[float], n_cells: Sequence[int] | None) -> None:
-    ax.plot(np.arange(len(entropy)), entropy, "k-", lw=1.0, label="entropy of $\\varphi$")
+    (h,) = ax.plot(np.arange(len(entropy)), entropy, "k-", lw=1.0,
+                   label="target entropy (nats)")
+    handles = [h]
     ax.set_xlabel("step")
     ax.set_ylabel("entropy (nats)")
     if n_cells is not None and len(n_cells):
         ax2 = ax.twinx()
-        ax2.plot(np.arange(len(n_cells)), n_cells, "k--", lw=1.0)
+        (c,) = ax2.plot(np.arange(len(n_cells)), n_cells, "k--", lw=1.0,
+                        label="number of cells $m_T$")
         ax2.set_ylabel("number of cells $m_T$")
+        handles.append(c)
+    ax.legend(handles=handles, fontsize=7, loc="upper right", framealpha=0.8)
 
 
 def render_frame(world, estimator, entropy: Sequence[float], n_cells: Sequence[int] | None = None,
                  fig: Figure | None = None, step: int | None = None) -> Figure:
-    """A two-panel frame: the scene (Fig. 1 style) and the entropy / cell-count history."""
+    """A two-panel frame: the scene (Fig. 1 style, with a legend and an occupancy colourbar)
+    and the entropy / cell-count history, drawn from ``estimator`` (robot 0's belief in the
+    env)."""
     if fig is None:
         fig = Figure(figsize=(8.0, 4.0), dpi=80)
     fig.clear()
     ax0, ax1 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.1, 1.0]})
-    draw_scene(ax0, world, estimator, title=None if step is None else f"step {step}")
+    title = "robot 0's belief" + ("" if step is None else f", step {step}")
+    pc = draw_scene(ax0, world, estimator, title=title)
+    _colorbar(fig, pc, ax0, "target occupancy $\\varphi(j \\in X)$")
     _entropy_panel(ax1, entropy, n_cells)
     fig.tight_layout()
     return fig
@@ -99,31 +168,43 @@ def figure_to_rgb(fig: Figure) -> np.ndarray:
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
+FIG6_CAPTION = (
+    "Drawn from robot 0's belief. (a) robot paths (a break is a failure and a replacement at the "
+    "base station), true targets and hazards, the estimate. (b) occupancy of each target cell "
+    "of the adaptive grid. (c) entropy of the target belief and number of cells. (d) hazard "
+    "occupancy: every failure (x) is evidence of a hazard near it, so the belief rises around a "
+    "failure even where no hazard is (a background failure, probability p_f per step)."
+)
+
+
 def fig6(world, estimator, entropy: Sequence[float], n_cells: Sequence[int], path=None) -> Figure:
     """The paper's Fig. 6 as one figure: (a) paths with truth, (b) target occupancy on the
-    adaptive grid, (c) entropy and number of cells over time, (d) hazard occupancy."""
-    fig = Figure(figsize=(12.0, 3.4), dpi=110)  # no pyplot: works with no display
+    adaptive grid, (c) entropy and number of cells over time, (d) hazard occupancy; legends,
+    colourbars and a caption."""
+    fig = Figure(figsize=(13.0, 4.2), dpi=110)  # no pyplot: works with no display
     axes = fig.subplots(1, 4)
     cfg = world.config
     draw_scene(axes[0], world, estimator, show_footprints=False, show_hazard_belief=False,
                title="(a) paths, targets, hazards")
-    draw_cells(axes[1], estimator.target_bounds, estimator.target_occupancy())
+    pc_t = draw_cells(axes[1], estimator.target_bounds, estimator.target_occupancy())
     axes[1].set_title("(b) target occupancy $\\varphi(j \\in X)$", fontsize=9)
+    _plot_truth(axes[1], world, estimator, hazards=False, failures=False, ms=5)
+    _colorbar(fig, pc_t, axes[1], "probability the cell holds a target")
     _entropy_panel(axes[2], entropy, n_cells)
     axes[2].set_title("(c) entropy and cells", fontsize=9)
-    draw_cells(axes[3], estimator.hazard_bounds, estimator.hazard_occupancy())
+    pc_h = draw_cells(axes[3], estimator.hazard_bounds, estimator.hazard_occupancy())
     axes[3].set_title("(d) hazard occupancy $\\psi(j \\in H)$", fontsize=9)
+    _plot_truth(axes[3], world, None, targets=False, ms=5)
+    _colorbar(fig, pc_h, axes[3], "probability the cell holds a hazard")
     for ax in (axes[1], axes[3]):
-        if len(world.targets):
-            ax.plot(world.targets[:, 0], world.targets[:, 1], "D", color=TARGET_COLOR, ms=5,
-                    mec="k")
-        if len(world.hazards):
-            ax.plot(world.hazards[:, 0], world.hazards[:, 1], "s", color=HAZARD_COLOR, ms=5,
-                    mec="k")
         ax.set_xlim(0, cfg.width)
         ax.set_ylim(0, cfg.height)
         ax.set_aspect("equal")
-    fig.tight_layout()
+        ax.set_xlabel("x (m)", fontsize=7)
+        ax.tick_params(labelsize=7)
+        _legend(ax)
+    fig.text(0.01, 0.01, FIG6_CAPTION, fontsize=7, wrap=True, va="bottom", ha="left")
+    fig.tight_layout(rect=(0, 0.09, 1, 1))
     if path is not None:
         fig.savefig(path)
     return fig
@@ -138,6 +219,7 @@ class HumanViewer:
         self.last_frame: np.ndarray | None = None
         self._fig = None
         self._img = None
+        self._warned = False
 
     @staticmethod
     def interactive() -> bool:
@@ -148,6 +230,14 @@ class HumanViewer:
     def show(self, frame: np.ndarray) -> None:
         self.last_frame = frame
         if not self.interactive():
+            if not self._warned:
+                self._warned = True
+                warnings.warn(
+                    f"render_mode='human' but matplotlib's backend is "
+                    f"{matplotlib.get_backend()!r}, which cannot open a window (no display?): "
+                    "frames are drawn but not shown. Use render_mode='rgb_array' to get them, "
+                    "or run with a display and an interactive backend (e.g. MPLBACKEND=TkAgg).",
+                    UserWarning, stacklevel=4)
             return
         import matplotlib.pyplot as plt
 

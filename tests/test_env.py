@@ -73,7 +73,11 @@ def test_render_headless():
     env.close()
     human = hazard_search_v0.parallel_env(render_mode="human", **SMALL)
     human.reset(seed=0)
-    human.step({a: np.zeros(2) for a in human.agents})
+    with pytest.warns(UserWarning, match="cannot open a window"):
+        human.step({a: np.zeros(2) for a in human.agents})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # warned once, not at every frame
+        human.step({a: np.zeros(2) for a in human.agents})
     assert human._viewer.last_frame.shape == frame.shape  # headless: drawn, not shown
     human.close()
 
