@@ -262,11 +262,15 @@ def boxplot(f_err: np.ndarray, path: Path) -> None:
 
 def main(argv=None) -> dict:
     """Run both experiments; return the arrays written to ``errors.npz``."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0],
+        epilog="writes OUT/approximations.md (Table I and Fig. 5 next to the paper's numbers), "
+               "OUT/fig5_boxplot.png and OUT/errors.npz, and prints the tables",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("out/approximations"),
-                        help="output directory (default out/approximations)")
+                        help="output directory")
     parser.add_argument("--n-beliefs", type=int, default=500,
-                        help="near-uniform beliefs for Table I (default 500)")
+                        help="near-uniform beliefs for Table I")
     parser.add_argument("--seed", type=int, default=0, help="seed of the Table I beliefs")
     parser.add_argument("--quick", action="store_true",
                         help="smoke test: 5 Table I beliefs and 20 Fig. 5 beliefs")
@@ -294,7 +298,8 @@ def main(argv=None) -> dict:
               "fig5_sets": fig5_idx}
     np.savez(args.out / "errors.npz", **result)
     print(report)
-    print(f"wrote {args.out / 'approximations.md'}, {args.out / 'fig5_boxplot.png'}")
+    print(f"wrote {args.out / 'approximations.md'}, {args.out / 'fig5_boxplot.png'}, "
+          f"{args.out / 'errors.npz'}")
     return result
 
 

@@ -1,4 +1,4 @@
-"""Compare grid-refinement rules and thresholds for the reference policy (issue: Sec. V choices).
+"""Compare grid-refinement rules and thresholds for the reference policy (Sec. V choices).
 
 Runs ``baselines.evaluate`` for the MI-gradient policy under each variant (refinement rule,
 ``tau_o``, ``tau_e``) on the same seeds and writes ``DIR/refinement.md`` with one row per variant
@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import evaluate
+from .common import HelpFormatter
 
 VARIANTS = [
     ("paper", 0.6, 0.05),
@@ -31,21 +32,36 @@ VARIANTS = [
 
 
 def main(argv: list[str] | None = None) -> str:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=12)
-    p.add_argument("--seed-offset", type=int, default=100)
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--out", default="out/refinement")
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        epilog="writes OUT/refinement.md (one row per variant) and, per variant, the evaluation "
+               "outputs in OUT/RULE_TAUO_TAUE/ (results.csv, results.md, ospa.png, "
+               "final_ospa.png, curves.npz)\n\nbuilt-in variants (rule:tau_o:tau_e): "
+               + ", ".join(f"{r}:{o}:{e}" for r, o, e in VARIANTS),
+        formatter_class=HelpFormatter)
+    p.add_argument("--seeds", type=int, default=12, help="tuning seeds per variant")
+    p.add_argument("--seed-offset", type=int, default=100,
+                   help="first tuning seed (apart from the evaluation seeds 0..19)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="steps per episode (default: the config's max_cycles, 200)")
+    p.add_argument("--workers", type=int, default=2, help="evaluation processes")
+    p.add_argument("--out", default="out/refinement", help="output directory")
     p.add_argument("--variants", default=None,
-                   help="comma-separated rule:tau_o:tau_e (default: the built-in list)")
+                   help="comma-separated rule:tau_o:tau_e (default: the built-in list below)")
     p.add_argument("--quick", action="store_true", help="tiny smoke run (2 variants)")
     args = p.parse_args(argv)
     out = Path(args.out)
     variants = VARIANTS[::2][:2] if args.quick else VARIANTS
     if args.variants:
-        variants = [(r, float(o), float(e)) for r, o, e in
-                    (v.split(":") for v in args.variants.split(","))]
+        variants = []
+        for v in args.variants.split(","):
+            parts = v.split(":")
+            try:
+                r, o, e = parts
+                variants.append((r, float(o), float(e)))
+            except ValueError as err:
+                raise ValueError(f"--variants: {v!r} is not rule:tau_o:tau_e (e.g. "
+                                 "conserving:0.6:0.05)") from err
     lines = ["| rule | tau_o | tau_e | final OSPA (m) | final entropy (nats) | card. error | "
              "failures | OSPA < 1 m reached | wall (s) |", "|" + "---|" * 9]
     for rule, tau_o, tau_e in variants:
@@ -76,6 +92,7 @@ def main(argv: list[str] | None = None) -> str:
     out.mkdir(parents=True, exist_ok=True)
     (out / "refinement.md").write_text(table)
     print(table)
+    print(f"wrote {out / 'refinement.md'} (and each variant's evaluation in {out}/RULE_TAUO_TAUE/)")
     return table
 
 

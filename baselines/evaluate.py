@@ -6,8 +6,10 @@ Example::
         --seed-offset 0 --steps 200 --out out/eval
 
 runs seeds ``S..S+N-1`` for ``T`` steps each (``--steps`` overrides the config's ``max_cycles``)
-for every policy (``name[:param]``, e.g. ``mi_gradient:sn``, ``ppo:models/ppo_default``), in a
-process pool (``--workers``), and writes into ``DIR``:
+for every policy (``name[:param]``, e.g. ``mi_gradient:sn``, ``ppo:models/ppo_default``,
+``rllib:out/rllib``, or ``package.module:ClassName`` for a class of yours), in a local process
+pool (``--workers``, the default ``--backend process``) or as tasks on a Ray cluster
+(``--backend ray``, ``--address``: a local Ray without it), and writes into ``DIR``:
 
 - ``results.csv``: one row per policy and seed with ``policy, seed, final_ospa, failures,
   final_entropy`` (``final_ospa`` and ``final_entropy`` are the means over the robots of each
@@ -19,6 +21,7 @@ process pool (``--workers``), and writes into ``DIR``:
 - ``curves.npz``: the mean-over-robots OSPA curve of every run.
 
 ``--config key=value ...`` changes the env config; ``--quick`` is a tiny run for tests.
+``hazard-search evaluate --help`` lists the policy specs, the defaults and the outputs.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import argparse
 import csv
 import math
 import os
+import textwrap
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -36,10 +40,20 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from hazard_search_env.config import HazardSearchConfig
 
-from .common import make_policy, parse_overrides, run_episode
+from .common import (
+    HelpFormatter,
+    check_policy_spec,
+    make_policy,
+    parse_overrides,
+    policy_specs_help,
+    run_episode,
+)
 
 COLUMNS = ["policy", "seed", "final_ospa", "failures", "final_entropy", "cardinality_error",
            "steps_to_ospa_1m", "n_true_targets", "steps", "wall_time_s", "ff_cut_share"]
+
+#: The OSPA cut-off c (m) of the env's metrics: OSPA lies in [0, c].
+OSPA_C = 10.0
 
 QUICK = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
              max_targets=2, max_hazards=1, hazard_cells=(4, 4), hazard_base_clearance=2.0)
@@ -95,8 +109,21 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
     return "\n".join(lines)
 
 
+def ospa_band(curves: list[np.ndarray], cutoff: float = OSPA_C
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean over runs of OSPA curves (cut to the shortest) and its 95% band, clipped to the
+    possible range ``[0, cutoff]`` (a normal interval would reach below 0 near a mean of 0)."""
+    n = min(len(c) for c in curves)
+    arr = np.array([c[:n] for c in curves])
+    m = arr.mean(axis=0)
+    h = 1.96 * arr.std(axis=0, ddof=1) / np.sqrt(len(arr)) if len(arr) > 1 else 0 * m
+    return m, np.clip(m - h, 0.0, cutoff), np.clip(m + h, 0.0, cutoff)
+
+
 def plot(curves: dict[str, list[np.ndarray]], rows: list[dict], policies: list[str],
-         out: Path) -> None:
+         out: Path, cutoff: float = OSPA_C) -> None:
+    """``ospa.png`` (mean OSPA over time with its 95% band, clipped to the possible range
+    ``[0, c]``) and ``final_ospa.png`` (box plot per policy)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -104,43 +131,110 @@ def plot(curves: dict[str, list[np.ndarray]], rows: list[dict], policies: list[s
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
     for p in policies:
-        cs = curves[p]
-        n = min(len(c) for c in cs)
-        arr = np.array([c[:n] for c in cs])
-        m = arr.mean(axis=0)
-        h = 1.96 * arr.std(axis=0, ddof=1) / np.sqrt(len(arr)) if len(arr) > 1 else 0 * m
+        m, lo, hi = ospa_band(curves[p], cutoff)
+        n = m.size
         ax.plot(np.arange(n), m, label=p)
-        ax.fill_between(np.arange(n), m - h, m + h, alpha=0.2)
+        ax.fill_between(np.arange(n), lo, hi, alpha=0.2)
     ax.set_xlabel("step")
     ax.set_ylabel("OSPA (m), mean over robots")
-    ax.set_title("OSPA over time (mean, 95% interval)")
-    ax.legend()
+    ax.set_ylim(0.0, cutoff * 1.02)
+    ax.set_title(f"OSPA over time: mean over seeds, 95% band (OSPA lies in [0, {cutoff:g}] m)",
+                 fontsize=9)
+    ax.legend(title="policy", fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "ospa.png")
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
     ax.boxplot([[r["final_ospa"] for r in rows if r["policy"] == p] for p in policies])
     ax.set_xticks(range(1, len(policies) + 1), policies, rotation=15)
-    ax.set_ylabel("final OSPA (m)")
+    ax.set_ylabel("final OSPA (m), mean over robots")
+    ax.set_ylim(0.0, cutoff * 1.02)
+    ax.set_title(f"final OSPA per seed ({len(rows) // max(len(policies), 1)} seeds per policy; "
+                 "box: quartiles, line: median)", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "final_ospa.png")
     plt.close(fig)
 
 
+OUTPUTS = """outputs (in --out):
+  results.csv     one row per policy and seed, plain numbers; columns:
+                  {columns}
+  results.md      mean and 95% interval per policy
+  ospa.png        mean OSPA over time per policy with its 95% band
+  final_ospa.png  box plot of the final OSPA per policy
+  curves.npz      the mean-over-robots OSPA curve of every run"""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description="Evaluate policies on the same seeds.")
+    p = argparse.ArgumentParser(
+        description="Evaluate policies on the same seeds (OSPA, entropy, cardinality error, "
+                    "failures).",
+        epilog="policy specs (--policies, comma-separated):\n" + policy_specs_help() + "\n\n"
+               + OUTPUTS.format(columns=textwrap.fill(", ".join(COLUMNS), 74,
+                                                 subsequent_indent=" " * 18)),
+        formatter_class=HelpFormatter)
     p.add_argument("--policies", default="mi_gradient,random,lawnmower",
-                   help="comma-separated name[:param] list")
-    p.add_argument("--seeds", type=int, default=20, help="number of seeds N (default 20)")
-    p.add_argument("--seed-offset", type=int, default=0, help="first seed S (default 0)")
-    p.add_argument("--steps", type=int, default=None, help="steps per episode (max_cycles)")
+                   help="comma-separated policy specs (listed below)")
+    p.add_argument("--seeds", type=int, default=20, help="number of seeds N")
+    p.add_argument("--seed-offset", type=int, default=0, help="first seed S (seeds S..S+N-1)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="steps per episode (default: the config's max_cycles, 200)")
     p.add_argument("--out", default="out/eval", help="output directory")
+    p.add_argument("--backend", choices=("process", "ray"), default="process",
+                   help="run episodes in a local process pool, or as tasks on Ray")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                   help="processes (default 2)")
+                   help="processes of the pool (process backend), CPUs of a local Ray (ray "
+                        "backend without --address)")
+    p.add_argument("--address", default=None,
+                   help="Ray cluster address for --backend ray (e.g. 'auto' or HEAD:6379); "
+                        "default: a local Ray for this run")
     p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="config overrides")
+                   help="env config overrides, e.g. n_robots=6 comm_radius=8")
     p.add_argument("--quick", action="store_true", help="tiny world, 2 seeds, 15 steps")
     return p
+
+
+def _run_process(jobs, workers: int, advance) -> dict:
+    results = {}
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            futs = {pool.submit(_one, j): (j[1], j[2]) for j in jobs}
+            for f in as_completed(futs):
+                results[futs[f]] = f.result()
+                advance()
+    else:
+        for j in jobs:
+            results[(j[1], j[2])] = _one(j)
+            advance()
+    return results
+
+
+def _run_ray(jobs, address: str | None, workers: int, advance) -> dict:
+    """One Ray task per episode (one CPU each) on the cluster at ``address``, or on a local Ray
+    with ``workers`` CPUs; the project's packages are shipped with the tasks."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    try:
+        import ray
+    except ImportError as err:
+        raise SystemExit("--backend ray needs Ray: pip install -e '.[rllib]' -c "
+                         "constraints-rllib.txt (after torch==2.13.0)") from err
+    from .train_rllib import init_ray
+
+    started = init_ray(address, workers)
+    try:
+        task = ray.remote(num_cpus=1)(_one)
+        refs = {task.remote(j): (j[1], j[2]) for j in jobs}
+        pending = list(refs)
+        results = {}
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for r in done:
+                results[refs[r]] = ray.get(r)
+                advance()
+        return results
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -153,32 +247,30 @@ def main(argv: list[str] | None = None) -> list[dict]:
         args.steps = args.steps or 15
     config = HazardSearchConfig().replace(**overrides)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
-    for p in policies:  # fail early on a bad spec (a PPO model is loaded by the workers only)
-        if p.startswith("ppo:"):
-            if not Path(p.partition(":")[2]).is_dir():
-                raise ValueError(f"no PPO model directory {p.partition(':')[2]!r}")
-        else:
-            make_policy(p)
+    if not policies:
+        raise ValueError(f"--policies is empty ({args.policies!r}); specs:\n"
+                         + policy_specs_help())
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    for p in policies:  # fail early on a bad spec (models are loaded by the workers only)
+        check_policy_spec(p)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
     jobs = [(config.to_dict(), p, s, args.steps) for p in policies for s in seeds]
     rows: list[dict] = []
     curves: dict[str, list[np.ndarray]] = {p: [] for p in policies}
-    results: dict[tuple[str, int], tuple[dict, np.ndarray]] = {}
     with Progress(TextColumn("[bold]evaluate"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console) as prog:
         task = prog.add_task("episodes", total=len(jobs))
-        if args.workers > 1:
-            with ProcessPoolExecutor(args.workers) as pool:
-                futs = {pool.submit(_one, j): (j[1], j[2]) for j in jobs}
-                for f in as_completed(futs):
-                    results[futs[f]] = f.result()
-                    prog.advance(task)
+
+        def advance():
+            prog.advance(task)
+
+        if args.backend == "ray":
+            results = _run_ray(jobs, args.address, args.workers, advance)
         else:
-            for j in jobs:
-                results[(j[1], j[2])] = _one(j)
-                prog.advance(task)
+            results = _run_process(jobs, args.workers, advance)
     for p in policies:
         for s in seeds:
             row, curve = results[(p, s)]
@@ -197,6 +289,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                                    for s in seeds})
     plot(curves, rows, policies, out)
     console.print(header + table)
+    console.print("wrote " + ", ".join(str(out / f) for f in (
+        "results.csv", "results.md", "ospa.png", "final_ospa.png", "curves.npz")))
     return rows
 
 

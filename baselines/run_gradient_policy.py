@@ -28,17 +28,52 @@ from agents.mi_gradient import MIGradientPolicy
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.rendering import fig6, figure_to_rgb, render_frame
 
-from .common import parse_overrides, run_episode
+from .common import HelpFormatter, parse_overrides, run_episode
+
+
+def summary_table(summary: dict, title: str) -> Table:
+    """The summary for a person: units and sensible rounding (``summary.json`` keeps the plain
+    numbers)."""
+    def num(x, fmt, unit=""):
+        return "-" if x is None else f"{x:{fmt}}{unit}"
+
+    ttm = summary["steps_to_ospa_below_1m"]
+    cut = summary["ff_clique_cut_share"]
+    rows = [
+        ("MI approximation", str(summary["method"])),
+        ("steps", str(summary["steps"])),
+        ("final OSPA, mean over robots", num(summary["final_ospa_mean"], ".2f", " m")),
+        ("final OSPA, robot 0", num(summary["final_ospa_robot0"], ".2f", " m")),
+        ("expected targets (robot 0) / true",
+         f"{summary['expected_targets_robot0']:.2f} / {summary['true_targets']}"),
+        ("true hazards", str(summary["true_hazards"])),
+        ("failures (robots replaced)", str(summary["failures"])),
+        ("final entropy, mean over robots", num(summary["final_entropy_mean"], ".2f", " nats")),
+        ("first step with OSPA < 1 m", "never" if ttm is None else str(ttm)),
+        ("FF cliques cut by R_c (robot-steps)", "-" if cut is None else f"{100 * cut:.0f}%"),
+        ("wall time", num(summary["wall_time_s"], ".1f", " s")),
+    ]
+    table = Table(title=title)
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    for k, v in rows:
+        table.add_row(k, v)
+    return table
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seed", type=int, default=0, help="scenario and env seed (default 0)")
-    p.add_argument("--steps", type=int, default=None, help="episode length (default max_cycles)")
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        epilog="writes OUT/fig6.png (the paper's Fig. 6 from robot 0's belief), OUT/run.gif "
+               "(unless --no-gif) and OUT/summary.json (plain numbers), and prints the summary",
+        formatter_class=HelpFormatter)
+    p.add_argument("--seed", type=int, default=0, help="scenario and env seed")
+    p.add_argument("--steps", type=int, default=None,
+                   help="episode length (default: the config's max_cycles, 200)")
     p.add_argument("--method", default=None,
                    help="MI approximation: ff, full, sn, pw, fi (default: the config's "
                         "approximation, ff)")
-    p.add_argument("--out", default="out", help="output directory (default out/)")
+    p.add_argument("--out", default="out", help="output directory")
     p.add_argument("--gif-every", type=int, default=2, help="GIF frame every N steps")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
     p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
@@ -99,12 +134,10 @@ def main(argv: list[str] | None = None) -> dict:
         "outputs": [str(out / "fig6.png")] + ([str(out / "run.gif")] if frames else []),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    table = Table(title=f"MI-gradient ({policy.method_for(config)}) trial, seed {args.seed}")
-    table.add_column("quantity")
-    table.add_column("value", justify="right")
-    for k, v in summary.items():
-        table.add_row(k, ", ".join(v) if isinstance(v, list) else str(v))
-    console.print(table)
+    console.print(summary_table(summary, title=f"MI-gradient ({summary['method']}) trial, "
+                                               f"seed {args.seed}"))
+    written = [*summary["outputs"], str(out / "summary.json")]
+    console.print("wrote " + ", ".join(written))
     return summary
 
 

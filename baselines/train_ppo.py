@@ -150,8 +150,13 @@ def _field_docs(cls) -> dict[str, str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description="Train a parameter-shared PPO policy.",
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(
+        description="Train a parameter-shared PPO policy (stable-baselines3).",
+        epilog="writes OUT/model.zip, OUT/vecnormalize.pkl, OUT/config.json, OUT/meta.json, "
+               "OUT/best/, OUT/progress.csv, OUT/evals.csv, OUT/learning_curve.png and "
+               "OUT/checkpoints/ (OUT/tb/ with --tensorboard); evaluate with: hazard-search "
+               "evaluate --policies ppo:OUT",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     docs = _field_docs(Args)
     defaults = Args()
     for f in dataclasses.fields(Args):
@@ -400,6 +405,10 @@ def main(argv: list[str] | None = None) -> PPO:
     args = parse_args(argv)
     model = train(args)
     print(json.dumps({"out": args.out, "timesteps": model.num_timesteps}))
+    out = Path(args.out)
+    print(f"wrote {out / MODEL_FILE}, {out / VECNORM_FILE}, {out / 'config.json'}, "
+          f"{out / 'meta.json'}, {out / 'learning_curve.png'}, {out / 'progress.csv'} (and "
+          f"best/, checkpoints/); evaluate with: hazard-search evaluate --policies ppo:{out}")
     return model
 
 

@@ -15,7 +15,7 @@ targets (179,447 sets), the default 8 x 8 hazard grid with at most 2 hazards (2,
 near-uniform random target belief and the cardinality prior over hazards; robots near the centre,
 all in one clique (so FF is Full there).
 
-Targets (issue 3): FF at least 5x faster than Full on the Table I configuration; the exact MI
+Targets: FF at least 5x faster than Full on the Table I configuration; the exact MI
 plus gradient (Full) within 3x its floor wherever the tensor has at least 10^6 elements.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_information.py [--quick]``.

@@ -86,6 +86,15 @@ class ObservationLayout:
     def __getitem__(self, name: str) -> Channel:
         return self.channels[name]
 
+    def __repr__(self) -> str:
+        """The channels, one per line: name, slice of the flat vector, shape, content."""
+        w = max(len(n) for n in self.channels)
+        rows = [f"  {c.name:<{w}}  [{c.offset}:{c.offset + c.size})".ljust(w + 17)
+                + f"{str(c.shape):<10}  {c.description}" for c in self.channels.values()]
+        return (f"ObservationLayout(size={self.size}, {self.ego_pixels} x {self.ego_pixels} "
+                f"ego pixels of {self.resolution:g} m, global {self.global_shape[0]} x "
+                f"{self.global_shape[1]}):\n" + "\n".join(rows))
+
     def unpack(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         """Split a flat observation (or a batch ``(..., size)``) into named arrays."""
         obs = np.asarray(obs)
