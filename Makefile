@@ -3,28 +3,51 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# RLlib pins gymnasium 1.2.2 (the main venv has a newer one): its own venv and constraints.
+RLLIB_VENV := .venv-rllib
+RLLIB_PY := $(RLLIB_VENV)/bin/python
+RLLIB_STAMP := $(RLLIB_VENV)/.installed
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MPLBACKEND := Agg
+# Ray reports usage over the network by default; never here.
+export RAY_USAGE_STATS_ENABLED := 0
 
-.PHONY: demo test lint bench clean venv
+.PHONY: demo test test-main test-rllib lint bench clean venv venv-rllib constraints
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# The versions CI tested are in constraints.txt (refresh: `make constraints`).
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	# An unpinned torch pulls a multi-GB CUDA build here: install the CPU build first.
 	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e ".[train,dev]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[train,dev]"
 	touch $(STAMP)
+
+venv-rllib: $(RLLIB_STAMP)
+
+$(RLLIB_STAMP): pyproject.toml constraints-rllib.txt
+	test -x $(RLLIB_PY) || $(PYTHON) -m venv $(RLLIB_VENV)
+	$(RLLIB_PY) -m pip install --quiet --upgrade pip
+	$(RLLIB_PY) -m pip install --quiet torch==2.13.0
+	$(RLLIB_PY) -m pip install --quiet -c constraints-rllib.txt -e ".[rllib]" pytest
+	touch $(RLLIB_STAMP)
 
 demo: $(STAMP)
 	$(PY) -m baselines.run_gradient_policy --out out
 
-test: $(STAMP)
+# The main suite, then the RLlib smoke test in its own venv.
+test: test-main test-rllib
+
+test-main: $(STAMP)
 	$(PY) -m pytest -q
+
+# Two training iterations on a local Ray, restore, evaluation episodes (also on Ray).
+test-rllib: $(RLLIB_STAMP)
+	$(RLLIB_PY) -m pytest -q -p no:cacheprovider tests/test_rllib.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -33,5 +56,24 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_filters.py
 	$(PY) benchmarks/bench_information.py
 
+# Refresh both constraints files from fresh, unconstrained installs (then run `make test` and
+# commit them). torch stays 2.13.0, installed first.
+constraints:
+	rm -rf .venv-refresh .venv-refresh-rllib
+	$(PYTHON) -m venv .venv-refresh
+	.venv-refresh/bin/python -m pip install --quiet torch==2.13.0
+	.venv-refresh/bin/python -m pip install --quiet -e ".[train,dev]"
+	{ sed -n '/^#/p' constraints.txt; .venv-refresh/bin/python -m pip freeze --exclude-editable \
+	  | sed -E 's/^torch==2\.13\.0\+cpu$$/torch==2.13.0/'; } > constraints.txt.new
+	mv constraints.txt.new constraints.txt
+	$(PYTHON) -m venv .venv-refresh-rllib
+	.venv-refresh-rllib/bin/python -m pip install --quiet torch==2.13.0
+	.venv-refresh-rllib/bin/python -m pip install --quiet -e ".[rllib]" pytest
+	{ sed -n '/^#/p' constraints-rllib.txt; .venv-refresh-rllib/bin/python -m pip freeze \
+	  --exclude-editable | sed -E 's/^torch==2\.13\.0\+cpu$$/torch==2.13.0/'; } \
+	  > constraints-rllib.txt.new
+	mv constraints-rllib.txt.new constraints-rllib.txt
+	rm -rf .venv-refresh .venv-refresh-rllib
+
 clean:
-	rm -rf $(VENV) out .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(RLLIB_VENV) out .pytest_cache .ruff_cache
