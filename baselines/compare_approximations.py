@@ -255,7 +255,11 @@ def boxplot(f_err: np.ndarray, path: Path) -> None:
         for k, m in enumerate(APPROXIMATIONS)
     )
     ax.set_title(f"not shown (|err| > {LARGE_DEG:g} deg): {notes}", fontsize=7)
-    fig.tight_layout()
+    ax.set_xlabel("approximation of the MI gradient")
+    fig.text(0.01, 0.01, f"Fig. 5: signed angle from the Full direction to each method's, robot "
+             f"1, {len(f_err)} beliefs with 95% on one set; box: quartiles, whiskers: 1.5 IQR.",
+             fontsize=6, ha="left", va="bottom", wrap=True)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.savefig(path, dpi=150)
     plt.close(fig)
 

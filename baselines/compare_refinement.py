@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> str:
         def stat(key, rows=rows):
             x = np.array([float(r[key]) for r in rows])
             h = 1.96 * x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else 0.0
-            return f"{x.mean():.3f} ± {h:.3f}"
+            return evaluate.format_interval(float(x.mean()), float(h), *evaluate.BOUNDS[key])
 
         reached = sum(r["steps_to_ospa_1m"] != "" for r in rows)
         lines.append(f"| {rule} | {tau_o} | {tau_e} | {stat('final_ospa')} | "

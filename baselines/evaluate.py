@@ -90,8 +90,26 @@ def _ci95(x: np.ndarray) -> tuple[float, float]:
     return m, h
 
 
+#: The possible range of each summarized column (``None``: unbounded above).
+BOUNDS = {"final_ospa": (0.0, OSPA_C), "final_entropy": (0.0, None),
+          "cardinality_error": (0.0, None), "failures": (0.0, None)}
+
+
+def format_interval(m: float, h: float, lo: float = 0.0, hi: float | None = None,
+                    digits: int = 3) -> str:
+    """``m ± h``; where the interval leaves the possible range ``[lo, hi]``, the clipped
+    interval follows in brackets (e.g. ``6.027 ± 7.786 [0.000, 10.000]``)."""
+    text = f"{m:.{digits}f} ± {h:.{digits}f}"
+    a, b = m - h, m + h
+    if a < lo or (hi is not None and b > hi):
+        a, b = max(a, lo), (b if hi is None else min(b, hi))
+        text += f" [{a:.{digits}f}, {b:.{digits}f}]"
+    return text
+
+
 def summarize(rows: list[dict], policies: list[str]) -> str:
-    """The markdown table: mean ± 95% half-interval per policy."""
+    """The markdown table: mean ± 95% half-interval per policy (the interval clipped to the
+    possible range in brackets where it leaves it)."""
     head = ("| policy | runs | final OSPA (m) | final entropy (nats) | cardinality error | "
             "failures | steps to OSPA < 1 m (reached) |")
     lines = [head, "|" + "---|" * 7]
@@ -100,7 +118,7 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
         cells = []
         for key in ("final_ospa", "final_entropy", "cardinality_error", "failures"):
             m, h = _ci95(np.array([float(r[key]) for r in rs]))
-            cells.append(f"{m:.3f} ± {h:.3f}")
+            cells.append(format_interval(m, h, *BOUNDS[key]))
         hit = np.array([float(r["steps_to_ospa_1m"]) for r in rs if r["steps_to_ospa_1m"] != ""])
         m, h = _ci95(hit)
         n_runs = len(rs)

@@ -234,6 +234,17 @@ def test_ospa_band_is_clipped_to_what_is_possible():
     assert lo[1] == 0.0 and m[1] - 1.96 * np.std([0, 3, 0], ddof=1) / np.sqrt(3) < 0
 
 
+def test_summary_intervals_show_the_clipped_range_where_they_leave_it():
+    assert evaluate.format_interval(1.964, 0.575) == "1.964 ± 0.575"  # unchanged inside
+    assert evaluate.format_interval(6.027, 7.786, 0.0, 10.0) == \
+        "6.027 ± 7.786 [0.000, 10.000]"
+    assert evaluate.format_interval(0.2, 0.5) == "0.200 ± 0.500 [0.000, 0.700]"
+    rows = [{"policy": "p", "final_ospa": v, "final_entropy": 0.0, "cardinality_error": 0.0,
+             "failures": f, "steps_to_ospa_1m": ""} for v, f in ((0.0, 0), (9.0, 3))]
+    table = evaluate.summarize(rows, ["p"])
+    assert "4.500 ± 8.820 [0.000, 10.000]" in table and "1.500 ± 2.940 [0.000, 4.440]" in table
+
+
 def test_no_issue_references_in_help_texts_and_docs():
     files = subprocess.run(["git", "ls-files", "*.py", "*.md", "*.toml", "Makefile"], cwd=ROOT,
                            capture_output=True, text=True, check=True).stdout.split()
