@@ -78,6 +78,18 @@ def _legend(ax, fontsize: float = 6.0, loc: str = "upper right") -> None:
                   handlelength=1.2, borderpad=0.3, labelspacing=0.25)
 
 
+def _figure_legend(fig, axes, ncol: int, fontsize: float, y: float) -> None:
+    """One legend for the figure, below the panels: every labelled artist of ``axes`` once."""
+    seen: dict[str, object] = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="lower center", ncol=ncol,
+                   fontsize=fontsize, frameon=False, bbox_to_anchor=(0.5, y),
+                   handlelength=1.4, columnspacing=1.2)
+
+
 def draw_scene(ax, world, estimator, *, show_footprints: bool = True,
                show_hazard_belief: bool = True, title: str | None = None,
                show_estimate: bool = True, legend: bool = True) -> PatchCollection:
@@ -148,14 +160,15 @@ def render_frame(world, estimator, entropy: Sequence[float], n_cells: Sequence[i
     and the entropy / cell-count history, drawn from ``estimator`` (robot 0's belief in the
     env)."""
     if fig is None:
-        fig = Figure(figsize=(8.0, 4.0), dpi=80)
+        fig = Figure(figsize=(8.0, 4.6), dpi=80)
     fig.clear()
     ax0, ax1 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.1, 1.0]})
     title = "robot 0's belief" + ("" if step is None else f", step {step}")
-    pc = draw_scene(ax0, world, estimator, title=title)
+    pc = draw_scene(ax0, world, estimator, title=title, legend=False)
     _colorbar(fig, pc, ax0, "target occupancy $\\varphi(j \\in X)$")
     _entropy_panel(ax1, entropy, n_cells)
-    fig.tight_layout()
+    _figure_legend(fig, [ax0], ncol=5, fontsize=7, y=0.0)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     return fig
 
 
@@ -181,11 +194,11 @@ def fig6(world, estimator, entropy: Sequence[float], n_cells: Sequence[int], pat
     """The paper's Fig. 6 as one figure: (a) paths with truth, (b) target occupancy on the
     adaptive grid, (c) entropy and number of cells over time, (d) hazard occupancy; legends,
     colourbars and a caption."""
-    fig = Figure(figsize=(13.0, 4.2), dpi=110)  # no pyplot: works with no display
+    fig = Figure(figsize=(13.0, 4.6), dpi=110)  # no pyplot: works with no display
     axes = fig.subplots(1, 4)
     cfg = world.config
     draw_scene(axes[0], world, estimator, show_footprints=False, show_hazard_belief=False,
-               title="(a) paths, targets, hazards")
+               title="(a) paths, targets, hazards", legend=False)
     pc_t = draw_cells(axes[1], estimator.target_bounds, estimator.target_occupancy())
     axes[1].set_title("(b) target occupancy $\\varphi(j \\in X)$", fontsize=9)
     _plot_truth(axes[1], world, estimator, hazards=False, failures=False, ms=5)
@@ -202,9 +215,9 @@ def fig6(world, estimator, entropy: Sequence[float], n_cells: Sequence[int], pat
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)", fontsize=7)
         ax.tick_params(labelsize=7)
-        _legend(ax)
+    _figure_legend(fig, [axes[0], axes[1], axes[3]], ncol=8, fontsize=7, y=0.065)
     fig.text(0.01, 0.01, FIG6_CAPTION, fontsize=7, wrap=True, va="bottom", ha="left")
-    fig.tight_layout(rect=(0, 0.09, 1, 1))
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     if path is not None:
         fig.savefig(path)
     return fig

@@ -156,6 +156,8 @@ def _texts(fig):
         if leg is not None:
             out += [t.get_text() for t in leg.get_texts()]
         out.append(ax.get_ylabel())
+    for leg in fig.legends:
+        out += [t.get_text() for t in leg.get_texts()]
     out += [t.get_text() for t in fig.texts]
     return " | ".join(out)
 
