@@ -33,7 +33,7 @@ $(RLLIB_STAMP): pyproject.toml constraints-rllib.txt
 	test -x $(RLLIB_PY) || $(PYTHON) -m venv $(RLLIB_VENV)
 	$(RLLIB_PY) -m pip install --quiet --upgrade pip
 	$(RLLIB_PY) -m pip install --quiet torch==2.13.0
-	$(RLLIB_PY) -m pip install --quiet -c constraints-rllib.txt -e ".[rllib]" pytest
+	$(RLLIB_PY) -m pip install --quiet -c constraints-rllib.txt -e ".[rllib]" pytest hypothesis
 	touch $(RLLIB_STAMP)
 
 demo: $(STAMP)
@@ -45,9 +45,11 @@ test: test-main test-rllib
 test-main: $(STAMP)
 	$(PY) -m pytest -q
 
-# Two training iterations on a local Ray, restore, evaluation episodes (also on Ray).
+# Two training iterations on a local Ray, restore, evaluation episodes (also on Ray); and the env
+# and client tests under RLlib's gymnasium 1.2.2 (the main venv has a newer one).
 test-rllib: $(RLLIB_STAMP)
-	$(RLLIB_PY) -m pytest -q -p no:cacheprovider tests/test_rllib.py
+	$(RLLIB_PY) -m pytest -q -p no:cacheprovider tests/test_rllib.py tests/test_env.py \
+	  tests/test_clients.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -68,7 +70,7 @@ constraints:
 	mv constraints.txt.new constraints.txt
 	$(PYTHON) -m venv .venv-refresh-rllib
 	.venv-refresh-rllib/bin/python -m pip install --quiet torch==2.13.0
-	.venv-refresh-rllib/bin/python -m pip install --quiet -e ".[rllib]" pytest
+	.venv-refresh-rllib/bin/python -m pip install --quiet -e ".[rllib]" pytest hypothesis
 	{ sed -n '/^#/p' constraints-rllib.txt; .venv-refresh-rllib/bin/python -m pip freeze \
 	  --exclude-editable | sed -E 's/^torch==2\.13\.0\+cpu$$/torch==2.13.0/'; } \
 	  > constraints-rllib.txt.new

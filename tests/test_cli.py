@@ -53,6 +53,8 @@ def test_unknown_subcommand_is_named(capsys):
                                  "compare-approximations", "compare-refinement",
                                  "bench env", "bench filters", "bench information"])
 def test_every_subcommand_has_help_with_its_outputs(cmd, capsys):
+    if cmd == "train-ppo":
+        pytest.importorskip("stable_baselines3")  # the train extra (absent from .venv-rllib)
     with pytest.raises(SystemExit) as exc:
         cli.main([*cmd.split(), "--help"])
     assert exc.value.code == 0
