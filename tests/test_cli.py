@@ -76,6 +76,22 @@ def test_evaluate_help_lists_policy_specs_defaults_and_outputs():
     assert "(default: None)" not in text
 
 
+def test_ray_commands_say_what_to_install_without_ray(tmp_path):
+    import importlib.util
+
+    if importlib.util.find_spec("ray") is not None:
+        pytest.skip("Ray is installed here")
+    from baselines import train_rllib
+
+    with pytest.raises(SystemExit, match="needs Ray"):
+        evaluate.main(["--quick", "--policies", "random", "--backend", "ray", "--out",
+                       str(tmp_path)])
+    with pytest.raises(SystemExit, match="needs Ray RLlib"):
+        train_rllib.main(["--quick", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--iterations must be >= 1"):
+        train_rllib.main(["--iterations", "0"])
+
+
 def test_python_m_still_works():
     out = subprocess.run([sys.executable, "-m", "baselines.cli", "evaluate", "--help"],
                          cwd=ROOT, capture_output=True, text=True, timeout=120, check=True)

@@ -96,6 +96,9 @@ def test_torchrl_pettingzoo_wrapper_rollout_of_500_steps():
     torch.set_num_threads(1)
     env = PettingZooWrapper(env=hazard_search_v0.parallel_env(n_robots=2, **SMALL),
                             return_state=True, use_mask=False)
+    from torchrl.envs.utils import check_env_specs
+
+    check_env_specs(env)
     env.set_seed(0)
     td = env.rollout(500, break_when_any_done=False)
     assert td.batch_size == torch.Size([500])
