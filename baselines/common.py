@@ -109,10 +109,13 @@ def make_policy(spec: str):
         if not param:
             return LawnmowerPolicy(None)
         try:
-            return LawnmowerPolicy(float(param))
+            spacing = float(param)
         except ValueError as err:
             raise ValueError(f"policy {spec!r}: lawnmower's spacing must be a number of "
                              f"metres, got {param!r}") from err
+        if not spacing > 0:
+            raise ValueError(f"policy {spec!r}: lawnmower's spacing must be > 0 m, got {param}")
+        return LawnmowerPolicy(spacing)
     if name == "ppo":
         from agents.ppo import PPOPolicy
 

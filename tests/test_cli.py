@@ -145,6 +145,8 @@ def test_user_policy_class_from_the_command_line(tmp_path, monkeypatch):
     ("my_policies:NoAct", "lacks act"),
     ("teleport", "unknown policy 'teleport'"),
     ("lawnmower:wide", "spacing must be a number"),
+    ("lawnmower:-1", "spacing must be > 0 m"),
+    ("mi_gradient:bogus", "got 'bogus'"),
     ("ppo:/no/such/dir", "no PPO model directory"),
     ("rllib:/no/such/dir", "no RLlib module"),
 ])
