@@ -186,6 +186,8 @@ class EpisodeResult:
     steps: int
     wall_time: float
     extra: dict = field(default_factory=dict)
+    #: wall time spent inside ``policy.act`` over the episode (s), nothing else
+    act_seconds: float = 0.0
 
     def time_to_ospa(self, threshold: float = 1.0) -> int | None:
         """First step where the robots' mean OSPA is below ``threshold``, or ``None``."""
@@ -235,11 +237,14 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
     agents = env.possible_agents
     rows = [[(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"]) for a in agents]]
     t = 0
+    act_seconds = 0.0
     while env.agents:
         views = {a: env.view(a) for a in obs}
         if track_ff:
             cliques.extend(ff_clique_cut(env, views[a]) for a in obs)
+        a0 = time.perf_counter()
         actions = policy.act(views, obs)
+        act_seconds += time.perf_counter() - a0
         obs, rew, term, trunc, infos = env.step(actions)
         t += 1
         rows.append([(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"])
@@ -251,7 +256,7 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
         policy=getattr(policy, "name", type(policy).__name__), seed=int(seed),
         ospa=arr[..., 0], entropy=arr[..., 1], expected_targets=arr[..., 2],
         n_true_targets=len(env.world.targets), failures=int(env.world.failures.sum()), steps=t,
-        wall_time=time.perf_counter() - t0,
+        wall_time=time.perf_counter() - t0, act_seconds=act_seconds,
     )
     if cliques:
         res.extra["ff_cut_share"] = float(np.mean([cut for _, cut in cliques]))

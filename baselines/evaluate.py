@@ -15,7 +15,8 @@ pool (``--workers``, the default ``--backend process``) or as tasks on a Ray clu
   final_entropy`` (``final_ospa`` and ``final_entropy`` are the means over the robots of each
   robot's own value at the last step), plus ``cardinality_error`` (mean over robots of
   ``|E|X| - |X_true||``), ``steps_to_ospa_1m`` (first step where the robots' mean OSPA is below
-  1 m; empty if never), ``n_true_targets``, ``steps``, ``wall_time_s``, ``ff_cut_share``;
+  1 m; empty if never), ``n_true_targets``, ``steps``, ``wall_time_s``, ``ff_cut_share``,
+  ``act_seconds`` (wall time inside the policy's ``act`` over the episode, nothing else);
 - ``results.md``: per policy the mean and 95% interval of each column;
 - ``ospa.png`` (mean OSPA over time with a 95% interval) and ``final_ospa.png`` (box plot);
 - ``curves.npz``: the mean-over-robots OSPA curve of every run.
@@ -50,7 +51,8 @@ from .common import (
 )
 
 COLUMNS = ["policy", "seed", "final_ospa", "failures", "final_entropy", "cardinality_error",
-           "steps_to_ospa_1m", "n_true_targets", "steps", "wall_time_s", "ff_cut_share"]
+           "steps_to_ospa_1m", "n_true_targets", "steps", "wall_time_s", "ff_cut_share",
+           "act_seconds"]
 
 #: The OSPA cut-off c (m) of the env's metrics: OSPA lies in [0, c].
 OSPA_C = 10.0
@@ -77,6 +79,7 @@ def _one(args: tuple) -> tuple[dict, np.ndarray]:
         "steps": res.steps,
         "wall_time_s": round(res.wall_time, 3),
         "ff_cut_share": res.extra.get("ff_cut_share", ""),
+        "act_seconds": round(res.act_seconds, 4),
     }
     return row, res.ospa.mean(axis=1)
 
@@ -111,8 +114,8 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
     """The markdown table: mean ± 95% half-interval per policy (the interval clipped to the
     possible range in brackets where it leaves it)."""
     head = ("| policy | runs | final OSPA (m) | final entropy (nats) | cardinality error | "
-            "failures | steps to OSPA < 1 m (reached) |")
-    lines = [head, "|" + "---|" * 7]
+            "failures | steps to OSPA < 1 m (reached) | decisions (s per episode) |")
+    lines = [head, "|" + "---|" * 8]
     for p in policies:
         rs = [r for r in rows if r["policy"] == p]
         cells = []
@@ -123,6 +126,8 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
         m, h = _ci95(hit)
         n_runs = len(rs)
         cells.append(f"{m:.1f} ± {h:.1f} ({hit.size}/{n_runs})" if hit.size else f"- (0/{n_runs})")
+        act = [float(r["act_seconds"]) for r in rs if r.get("act_seconds", "") != ""]
+        cells.append(f"{np.mean(act):.3g}" if act else "-")  # rows of older results lack it
         lines.append(f"| {p} | {len(rs)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

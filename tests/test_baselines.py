@@ -51,3 +51,19 @@ def test_compare_refinement_quick(tmp_path):
     table = compare_refinement.main(["--quick", "--out", str(tmp_path), "--workers", "1"])
     assert "| paper | 0.6 | 0.05 |" in table and "| conserving | 0.6 | 0.05 |" in table
     assert (tmp_path / "refinement.md").read_text() == table
+
+
+def test_results_record_the_decision_time_of_every_policy(tmp_path):
+    import csv
+
+    from baselines import evaluate
+
+    evaluate.main(["--quick", "--policies", "mi_gradient,random", "--workers", "1", "--out",
+                   str(tmp_path)])
+    with open(tmp_path / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0])[-1] == "act_seconds"  # new columns go at the end
+    t = {r["policy"]: float(r["act_seconds"]) for r in rows}
+    assert t["mi_gradient"] > t["random"] > 0  # the controller's decisions cost more
+    assert all(float(r["act_seconds"]) < float(r["wall_time_s"]) for r in rows)
+    assert "decisions (s per episode)" in (tmp_path / "results.md").read_text()
