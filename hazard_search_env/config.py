@@ -14,6 +14,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from . import limits
 from .likelihood import BinaryModel
 from .models import TruncatedGaussian
 
@@ -25,12 +28,23 @@ APPROXIMATIONS = ("full", "sn", "pw", "fi", "ff")
 PRIORS = ("cardinality", "sets")
 
 
-def _check_range(name, value, low=None, high=None, low_open=False, high_open=False, integer=False):
+def _number(name, value, integer=False):
+    """``value`` as a Python int (``integer``) or float, numpy scalars included; bools refused."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be {'an integer' if integer else 'a number'}, "
+                         f"got {value!r}")
     if integer:
-        if isinstance(value, bool) or not isinstance(value, int):
+        if not isinstance(value, (int, np.integer)):
             raise ValueError(f"{name} must be an integer, got {value!r}")
-    elif isinstance(value, bool) or not isinstance(value, (int, float)):
+        return int(value)
+    if not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a number, got {value!r}")
+    return int(value) if isinstance(value, (int, np.integer)) else float(value)
+
+
+def _check_range(name, value, low=None, high=None, low_open=False, high_open=False, integer=False):
+    """Check ``value`` and return it as a Python number (numpy scalars are accepted)."""
+    value = _number(name, value, integer)
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}")
     too_low = low is not None and (value <= low if low_open else value < low)
@@ -41,6 +55,7 @@ def _check_range(name, value, low=None, high=None, low_open=False, high_open=Fal
         lo = "-inf" if low is None else low
         hi = "inf" if high is None else high
         raise ValueError(f"{name} must lie in {lb}{lo}, {hi}{rb}, got {value!r}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -81,6 +96,10 @@ class HazardSearchConfig:
     -----------------------------------------
     step_size : ``k`` of eq. 23 (0.5 m).  epsilon : ``epsilon`` of eq. 23 (1e-6).
     comm_radius : disk-model communication radius ``R_c`` (12 m).
+    comm_drop_prob : probability that one message of Alg. 1 (a contact's packet in one
+        direction, or a failure notice to a neighbour) is lost (0).  A lost packet is sent again
+        at the next contact; see ``docs/design.md``, "Communication faults".
+    comm_delay : every delivered message arrives exactly this many steps after it was sent (0).
     approximation : MI approximation for the reference controller (``"ff"``).
 
     Environment
@@ -92,6 +111,13 @@ class HazardSearchConfig:
     terminate_on_confidence : end the episode once every robot's entropy is below
         ``confidence_entropy`` (nats).
     metrics_every : compute OSPA/GOSPA in ``infos`` every this many steps (and the last step).
+
+    Limits
+    ------
+    memory_budget : bytes an env of this config may need (default 4 GiB).  The config computes
+        what the env will allocate (:meth:`memory_estimate`, :mod:`.limits`) and refuses a
+        config above the budget, naming the fields to lower.  Size-like fields have upper
+        bounds (:func:`.limits.field_limits`); numpy scalars are accepted for numbers.
     """
 
     # world
@@ -130,6 +156,8 @@ class HazardSearchConfig:
     step_size: float = 0.5
     epsilon: float = 1e-6
     comm_radius: float = 12.0
+    comm_drop_prob: float = 0.0
+    comm_delay: int = 0
     approximation: str = "ff"
     # environment
     max_cycles: int = 200
@@ -140,71 +168,99 @@ class HazardSearchConfig:
     terminate_on_confidence: bool = False
     confidence_entropy: float = 0.5
     metrics_every: int = 1
+    memory_budget: float = limits.DEFAULT_MEMORY_BUDGET
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "base_station", _pair("base_station", self.base_station, float))
-        object.__setattr__(self, "root_cells", _pair("root_cells", self.root_cells, int))
-        object.__setattr__(self, "hazard_cells", _pair("hazard_cells", self.hazard_cells, int))
-        r = _check_range
-        r("width", self.width, 0, low_open=True)
-        r("height", self.height, 0, low_open=True)
-        r("n_robots", self.n_robots, 1, 64, integer=True)
+        lim = limits.field_limits("exact")
+        low_len = limits.MIN_LENGTHS
+
+        def set_(name, value):
+            object.__setattr__(self, name, value)
+
+        def r(name, low=None, high=None, low_open=False, high_open=False, integer=False):
+            set_(name, _check_range(name, getattr(self, name), low, high, low_open, high_open,
+                                    integer))
+
+        def length(name, low=0.0, low_open=True):
+            r(name, max(low, low_len.get(name, low)), lim[name],
+              low_open=low_open and name not in low_len)
+
+        for name in ("shared_belief", "team_reward", "terminate_on_confidence"):
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise ValueError(f"{name} must be a bool, got {v!r}")
+            set_(name, bool(v))
+        set_("base_station", _pair("base_station", self.base_station, float))
+        set_("root_cells", _pair("root_cells", self.root_cells, int))
+        set_("hazard_cells", _pair("hazard_cells", self.hazard_cells, int))
+        length("width")
+        length("height")
+        r("n_robots", 1, lim["n_robots"], integer=True)
         bx, by = self.base_station
         if not (0 <= bx <= self.width and 0 <= by <= self.height):
             raise ValueError(
                 f"base_station must lie in [0, {self.width}] x [0, {self.height}], "
                 f"got {self.base_station}"
             )
-        r("max_targets", self.max_targets, 0, 6, integer=True)
-        r("max_hazards", self.max_hazards, 0, 4, integer=True)
+        r("max_targets", 0, lim["max_targets"], integer=True)
+        r("max_hazards", 0, lim["max_hazards"], integer=True)
         if self.n_targets is not None:
-            r("n_targets", self.n_targets, 0, self.max_targets, integer=True)
+            r("n_targets", 0, self.max_targets, integer=True)
+        elif self.max_targets < 1:
+            raise ValueError("max_targets must be >= 1 when n_targets is None (the true count "
+                             f"is drawn from 1..max_targets), got {self.max_targets}")
         if self.n_hazards is not None:
-            r("n_hazards", self.n_hazards, 0, self.max_hazards, integer=True)
-        r("target_min_separation", self.target_min_separation, 0)
-        r("hazard_base_clearance", self.hazard_base_clearance, 0)
-        r("start_arc_radius", self.start_arc_radius, 0)
-        r("sensor_p_fn", self.sensor_p_fn, 0, 1, high_open=True)
-        r("sensor_sigma", self.sensor_sigma, 0, low_open=True)
-        r("sensor_radius", self.sensor_radius, 0, low_open=True)
-        r("hazard_p_s", self.hazard_p_s, 0, 1)
-        r("hazard_sigma", self.hazard_sigma, 0, low_open=True)
-        r("hazard_radius", self.hazard_radius, 0, low_open=True)
-        r("p_fp", self.p_fp, 0, 1, low_open=True, high_open=True)
-        r("p_f", self.p_f, 0, 1, low_open=True, high_open=True)
-        r("sample_spacing", self.sample_spacing, 0, self.hazard_sigma / 2, low_open=True)
+            r("n_hazards", 0, self.max_hazards, integer=True)
+        length("target_min_separation", low_open=False)
+        length("hazard_base_clearance", low_open=False)
+        length("start_arc_radius", low_open=False)
+        r("sensor_p_fn", 0, 1, high_open=True)
+        length("sensor_sigma")
+        length("sensor_radius")
+        r("hazard_p_s", 0, 1)
+        length("hazard_sigma")
+        length("hazard_radius")
+        r("p_fp", 0, 1, low_open=True, high_open=True)
+        r("p_f", 0, 1, low_open=True, high_open=True)
+        r("sample_spacing", low_len["sample_spacing"], self.hazard_sigma / 2)
         if self.prior not in PRIORS:
             raise ValueError(f"prior must be one of {PRIORS}, got {self.prior!r}")
         for name in ("root_cells", "hazard_cells"):
             nx, ny = getattr(self, name)
-            r(f"{name}[0]", nx, 1, 64, integer=True)
-            r(f"{name}[1]", ny, 1, 64, integer=True)
-        r("min_leaf_size", self.min_leaf_size, 0, min(self.root_cell_size), low_open=True)
+            _check_range(f"{name}[0]", nx, 1, lim[name], integer=True)
+            _check_range(f"{name}[1]", ny, 1, lim[name], integer=True)
+        r("min_leaf_size", low_len["min_leaf_size"], min(self.root_cell_size))
         n_root = self.root_cells[0] * self.root_cells[1]
-        r("max_leaves", self.max_leaves, max(n_root, 1), 96, integer=True)
-        r("tau_o", self.tau_o, 0, 1, low_open=True, high_open=True)
-        r("tau_e", self.tau_e, 0, self.tau_o, low_open=True, high_open=True)
+        r("max_leaves", max(n_root, 1), lim["max_leaves"], integer=True)
+        r("tau_o", 0, 1, low_open=True, high_open=True)
+        r("tau_e", 0, self.tau_o, low_open=True, high_open=True)
         if self.refine_rule not in REFINE_RULES:
             raise ValueError(f"refine_rule must be one of {REFINE_RULES}, got {self.refine_rule!r}")
-        r("conserving_multi_share", self.conserving_multi_share, 0, 1, high_open=True)
-        r("step_size", self.step_size, 0, low_open=True)
-        r("epsilon", self.epsilon, 0, low_open=True)
-        r("comm_radius", self.comm_radius, 0)
+        r("conserving_multi_share", 0, 1, high_open=True)
+        length("step_size")
+        length("epsilon")
+        length("comm_radius", low_open=False)
+        r("comm_drop_prob", 0, 1)
+        r("comm_delay", 0, lim["comm_delay"], integer=True)
         if self.approximation not in APPROXIMATIONS:
             raise ValueError(
                 f"approximation must be one of {APPROXIMATIONS}, got {self.approximation!r}"
             )
-        r("max_cycles", self.max_cycles, 1, integer=True)
-        if not isinstance(self.shared_belief, bool):
-            raise ValueError(f"shared_belief must be a bool, got {self.shared_belief!r}")
+        r("max_cycles", 1, lim["max_cycles"], integer=True)
         if self.reward_mode not in REWARD_MODES:
             raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
-        for name in ("team_reward", "terminate_on_confidence"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        r("failure_penalty", self.failure_penalty, 0)
-        r("confidence_entropy", self.confidence_entropy, 0, low_open=True)
-        r("metrics_every", self.metrics_every, 1, integer=True)
+        r("failure_penalty", 0)
+        r("confidence_entropy", 0, low_open=True)
+        r("metrics_every", 1, lim["metrics_every"], integer=True)
+        r("memory_budget", 0, lim["memory_budget"], low_open=True)
+        parts = self.memory_estimate()
+        if parts["total"] > self.memory_budget:
+            raise ValueError(limits.budget_error(self, parts, self.memory_budget))
+
+    def memory_estimate(self) -> dict[str, int]:
+        """Upper estimate in bytes of what an env of this config allocates, by part
+        (:func:`.limits.memory_estimate`); checked against ``memory_budget`` when built."""
+        return limits.memory_estimate(self, "exact")
 
     # ---- derived values -------------------------------------------------------------------
     @property
@@ -276,10 +332,12 @@ def _pair(name: str, value, kind) -> tuple:
         raise ValueError(f"{name} must be a pair, got {value!r}") from exc
     if kind is int:
         for v in (a, b):
-            if isinstance(v, bool) or not isinstance(v, int):
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
                 raise ValueError(f"{name} must hold integers, got {value!r}")
         return (int(a), int(b))
     for v in (a, b):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if (isinstance(v, (bool, np.bool_))
+                or not isinstance(v, (int, float, np.integer, np.floating))
+                or not math.isfinite(v)):
             raise ValueError(f"{name} must hold finite numbers, got {value!r}")
     return (float(a), float(b))
