@@ -171,7 +171,12 @@ class HazardSearchParallelEnv(ParallelEnv):
     # ---- reset -----------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            self._np_random, _ = seeding.np_random(seed)
+            if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) \
+                    or seed < 0:
+                raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+            self._np_random, _ = seeding.np_random(int(seed))
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
         options = dict(options or {})
         allowed = {"targets", "hazards", "robots"}
         unknown = set(options) - allowed
@@ -181,7 +186,8 @@ class HazardSearchParallelEnv(ParallelEnv):
         cfg = self.config
         self.world = World(cfg, self._np_random, targets=options.get("targets"),
                            hazards=options.get("hazards"), robots=options.get("robots"))
-        self.comms = Communication(cfg.n_robots, cfg.comm_radius)
+        self.comms = Communication(cfg.n_robots, cfg.comm_radius, drop_prob=cfg.comm_drop_prob,
+                                   delay=cfg.comm_delay, rng=self._comm_rng())
         memo = ModelMemo()  # one for every belief: rows and likelihoods are computed once
         if cfg.shared_belief:
             team = self._new_belief(memo)
@@ -205,6 +211,14 @@ class HazardSearchParallelEnv(ParallelEnv):
         return obs, infos
 
     # ---- step ------------------------------------------------------------------------------------
+    def _comm_rng(self) -> np.random.Generator | None:
+        """The generator of the communication faults: a child of the env's (``spawn``, which
+        takes no draw from it), only when a fault is configured, so fault-free episodes make
+        exactly the draws they always made."""
+        if self.config.comm_drop_prob == 0.0:
+            return None
+        return self._np_random.spawn(1)[0]
+
     def _actions_array(self, actions: dict) -> np.ndarray:
         if self.world is None:
             raise RuntimeError("step() called before reset()")
@@ -215,7 +229,11 @@ class HazardSearchParallelEnv(ParallelEnv):
         a = np.zeros((self.config.n_robots, 2), dtype=np.float64)
         for agent, act in actions.items():
             i = self._check_agent(agent)
-            arr = np.asarray(act, dtype=np.float64).reshape(-1)
+            try:
+                arr = np.asarray(act, dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"action of {agent} must be 2 numbers, got "
+                                 f"{type(act).__name__} {act!r}") from exc
             if arr.shape != (2,):
                 raise ValueError(f"action of {agent} must have shape (2,), got {arr.shape}")
             if not np.all(np.isfinite(arr)):
@@ -348,12 +366,31 @@ class HazardSearchParallelEnv(ParallelEnv):
         """``I[X; z_i]`` at ``q`` (default: robot ``i``'s position) under robot ``i``'s belief."""
         if self.world is None:
             raise RuntimeError("information_gain() called before reset()")
-        q = self.world.positions[i] if q is None else q
+        i = self._check_index(i)
+        if q is None:
+            q = self.world.positions[i]
+        else:
+            try:
+                q = np.asarray(q, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"q must be a point (x, y), got {q!r}") from exc
+            if q.shape != (2,) or not np.all(np.isfinite(q)):
+                raise ValueError(f"q must be a finite point of shape (2,), got {q!r}")
         return self.estimators[i].information(q)
+
+    def _check_index(self, i) -> int:
+        n = self.config.n_robots
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) \
+                or not 0 <= i < n:
+            raise ValueError(f"i must be a robot index in [0, {n - 1}], got {i!r}")
+        return int(i)
 
     def known_robots(self, i: int) -> np.ndarray:
         """Indices of the other robots robot ``i`` knows of now (within ``R_c``)."""
-        return disk_neighbors(self.world.positions, i, self.config.comm_radius)
+        if self.world is None:
+            raise RuntimeError("known_robots() called before reset()")
+        return disk_neighbors(self.world.positions, self._check_index(i),
+                              self.config.comm_radius)
 
     def view(self, agent: str) -> RobotView:
         """What robot ``agent`` knows now, read-only: the input of a belief-based policy."""
@@ -403,6 +440,8 @@ class HazardSearchParallelEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         """Global view for centralized critics (no ground truth): every robot's normalized
         position and age, the time, and every robot's coarse target and hazard maps."""
+        if self.world is None:
+            raise RuntimeError("state() called before reset()")
         cfg = self.config
         q = self.world.positions
         parts = [q[:, 0] / cfg.width, q[:, 1] / cfg.height,

@@ -84,7 +84,16 @@ class HazardSearchTeamGymEnv(gym.Env):
         return np.concatenate([obs[a] for a in self.par.possible_agents]).astype(np.float32)
 
     def step(self, action):
-        act = np.asarray(action, dtype=np.float64).reshape(-1, 2)
+        n = self.par.config.n_robots
+        try:
+            act = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"action must be {2 * n} numbers (2 per robot), got "
+                             f"{type(action).__name__}") from exc
+        if act.size != 2 * n or act.ndim > 2 or (act.ndim == 2 and act.shape != (n, 2)):
+            raise ValueError(f"action must have shape ({2 * n},) (2 per robot, {n} robots) "
+                             f"or ({n}, 2), got shape {act.shape}")
+        act = act.reshape(n, 2)
         actions = {a: act[i] for i, a in enumerate(self.par.possible_agents)}
         obs, rew, term, trunc, info = self.par.step(actions)
         agents = self.par.possible_agents

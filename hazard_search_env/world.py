@@ -7,6 +7,7 @@ beliefs are discrete.  All randomness comes from the generator passed in (the en
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,19 +92,21 @@ class World:
         self.failure = config.failure_model
         self.detection_model = config.detection  # eq. 3 over the true targets
         self.failure_likelihood = config.failure  # eq. 2 over the true hazards
-        self.targets = (self._draw_targets() if targets is None
-                        else self._check_points("targets", targets, config.max_targets))
-        self.hazards = (self._draw_hazards() if hazards is None
-                        else self._check_points("hazards", hazards, None))
-        if robots is None:
-            self.positions = start_positions(config)
-        else:
-            self.positions = self._check_points("robots", robots, None)
-            if len(self.positions) != config.n_robots:
-                raise ValueError(
-                    f"robots must hold n_robots={config.n_robots} positions, "
-                    f"got {len(self.positions)}"
-                )
+        # given points are checked and copied: changing the caller's arrays later changes nothing
+        fixed_t = None if targets is None else self._check_points("targets", targets,
+                                                                   config.max_targets)
+        fixed_h = None if hazards is None else self._check_points("hazards", hazards,
+                                                                   config.max_hazards)
+        fixed_r = None if robots is None else self._check_points("robots", robots,
+                                                                  config.n_robots)
+        if fixed_r is not None and len(fixed_r) != config.n_robots:
+            raise ValueError(
+                f"robots must hold n_robots={config.n_robots} positions, got {len(fixed_r)}"
+            )
+        self.targets = self._draw_targets() if fixed_t is None else fixed_t
+        self.hazards = self._draw_hazards() if fixed_h is None else fixed_h
+        self.positions = start_positions(config) if fixed_r is None else fixed_r
+        self._warn_spacing(fixed_t, fixed_h)
         self.incarnation = np.zeros(config.n_robots, dtype=np.int64)
         self.failures = np.zeros(config.n_robots, dtype=np.int64)
         self.trajectories: list[list[tuple[float, float]]] = [
@@ -112,14 +115,41 @@ class World:
 
     # ---- ground truth -------------------------------------------------------------------------
     def _check_points(self, name, pts, max_n):
-        arr = np.asarray(pts, dtype=np.float64)
+        """``pts`` as a fresh ``(N, 2)`` float array inside the world with ``N <= max_n``."""
+        try:
+            arr = np.array(pts, dtype=np.float64)  # a copy, always
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be an array of (x, y) points, got "
+                             f"{type(pts).__name__}") from exc
         arr = np.zeros((0, 2)) if arr.size == 0 else as_float_array(name, arr, ndim=2, last=2)
         c = self.config
+        if max_n is not None and len(arr) > max_n:
+            cap = "n_robots" if name == "robots" else f"max_{name}"
+            raise ValueError(f"{name} may hold at most {cap}={max_n} points, got {len(arr)}")
         if np.any(arr < 0) or np.any(arr[:, 0] > c.width) or np.any(arr[:, 1] > c.height):
             raise ValueError(f"{name} must lie in [0, {c.width}] x [0, {c.height}]")
-        if max_n is not None and len(arr) > max_n:
-            raise ValueError(f"{name} may hold at most {max_n} points, got {len(arr)}")
         return arr
+
+    def _warn_spacing(self, targets, hazards) -> None:
+        """Given targets closer than the drawn ones' separation, or given hazards nearer the
+        base than ``hazard_base_clearance``, are kept as given, with a warning (the filters
+        cannot tell two targets in one cell apart; a hazard at the base destroys every new
+        robot)."""
+        c = self.config
+        if targets is not None and len(targets) > 1:
+            sep = max(c.target_min_separation, c.min_leaf_size)
+            d = np.linalg.norm(targets[:, None] - targets[None], axis=-1)
+            d = d[np.triu_indices(len(targets), 1)]
+            if d.min() < sep:
+                warnings.warn(f"given targets are {d.min():.3g} m apart, closer than "
+                              f"max(target_min_separation, min_leaf_size)={sep:.3g} m "
+                              "(duplicates included); kept as given", stacklevel=3)
+        if hazards is not None and len(hazards):
+            d = np.linalg.norm(hazards - np.asarray(c.base_station), axis=1)
+            if d.min() < c.hazard_base_clearance:
+                warnings.warn(f"a given hazard is {d.min():.3g} m from the base station, "
+                              f"closer than hazard_base_clearance={c.hazard_base_clearance:.3g}"
+                              " m; kept as given", stacklevel=3)
 
     def _draw_targets(self) -> np.ndarray:
         c = self.config
