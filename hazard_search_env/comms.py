@@ -7,11 +7,37 @@ taken since their last contact (Alg. 1, lines 4-8), so measurements travel one h
 robot that took them.  A robot's failure, with its last position, is observed by the nodes within
 ``R_c`` of it at that time and by the base station, which hears every robot's heartbeat.  The
 measurements a robot had not shared when it failed are lost with it.
+
+**Faults** (``drop_prob``, ``delay``; both 0 by default, when no random draw is made and the
+protocol is the one above).  A *message* is one direction of one contact (the sender's own
+readings since what the receiver last acknowledged) or one failure notice to a neighbour:
+
+* each message is lost with probability ``drop_prob`` (one uniform draw per message, from the
+  generator given, in a fixed order: notices by failed robot and receiver, then contacts in
+  row-major pair order, ``i -> j`` before ``j -> i``);
+* a delivered message arrives exactly ``delay`` steps after it was sent (``delay = 0``: in the
+  step it was sent) and is incorporated in the receiver's batch of that step.
+
+What is sent again: the link acknowledges delivered messages, so the sender's pointer for a
+receiver (:attr:`Communication.sent`) advances only when a message gets through; a lost contact
+message's readings go out again, with the newer ones, at the next contact.  What is lost: a lost
+failure notice (the failed robot cannot repeat it); messages still in flight to a robot that
+fails before they arrive (its successor starts from the base station's belief and is sent every
+reading again at its first contacts); the readings a robot had not got through when it failed.
+Messages in flight *from* a robot that fails still arrive.  The base station learns every
+failure from the heartbeat, never lost, but ``delay`` steps late.  Every reading keeps its key,
+and beliefs skip keys they hold, so no reading counts twice whatever arrives twice.
+
+**Outboxes are pruned** once delivered (:meth:`Communication.route`): a reading that every other
+node's belief is known to hold (:attr:`Communication.delivered`; a replaced robot's belief is a
+copy of the base station's) can never be news to anyone and is dropped from its robot's outbox.
+What is then no longer sent is what the receivers already hold, so pruning changes no belief.
 """
 
 from __future__ import annotations
 
 from bisect import bisect_right
+from collections import deque
 
 import numpy as np
 
@@ -38,7 +64,7 @@ def disk_neighbors(positions: np.ndarray, i: int, radius: float) -> np.ndarray:
 
 
 class Communication:
-    """Last-contact bookkeeping and message routing of Alg. 1.
+    """Last-contact bookkeeping and message routing of Alg. 1, with optional faults.
 
     Parameters
     ----------
@@ -46,20 +72,57 @@ class Communication:
         Number of robots; node ``n_robots`` is the base station.
     radius : float
         Communication radius ``R_c`` in metres.
+    drop_prob : float
+        Probability that a message is lost (default 0; see the module notes).
+    delay : int
+        Steps between sending and arrival of every delivered message (default 0).
+    rng : numpy.random.Generator, optional
+        The draws of the drops; required when ``drop_prob > 0``.
+
+    Attributes
+    ----------
+    last_contact : (n + 1, n + 1) int
+        Step of the last contact of each pair (``-1``: none since a failure).
+    sent : (n + 1, n + 1) int
+        ``sent[i, j]``: the step up to which ``i``'s own readings went out to ``j`` in a
+        message that got through (acknowledged); the next contact sends the rest.
+    delivered : (n + 1, n + 1) int
+        ``delivered[i, j]``: the step up to which ``j``'s belief holds all of ``i``'s own
+        readings (what outbox pruning relies on).
     """
 
-    def __init__(self, n_robots: int, radius: float) -> None:
+    def __init__(self, n_robots: int, radius: float, drop_prob: float = 0.0, delay: int = 0,
+                 rng: np.random.Generator | None = None) -> None:
         self.n_robots = int(n_robots)
         self.radius = float(radius)
+        if not 0.0 <= float(drop_prob) <= 1.0:
+            raise ValueError(f"drop_prob must lie in [0, 1], got {drop_prob!r}")
+        if isinstance(delay, bool) or int(delay) != delay or delay < 0:
+            raise ValueError(f"delay must be an integer >= 0, got {delay!r}")
+        if drop_prob > 0 and rng is None:
+            raise ValueError("rng is required when drop_prob > 0")
+        self.drop_prob = float(drop_prob)
+        self.delay = int(delay)
+        self.rng = rng
         n = self.n_robots + 1
         self.last_contact = np.full((n, n), -1, dtype=np.int64)
+        self.sent = np.full((n, n), -1, dtype=np.int64)
+        self.delivered = np.full((n, n), -1, dtype=np.int64)
         self.own_logs: list[list[Measurement]] = [[] for _ in range(self.n_robots)]
         self._steps: list[list[int]] = [[] for _ in range(self.n_robots)]
+        self._epoch = np.zeros(n, dtype=np.int64)  # renewed when a robot fails
+        # (arrival, receiver, receiver epoch, sender, sender epoch, sent at, readings, outbox?)
+        self._in_flight: deque = deque()
 
     @property
     def base(self) -> int:
         """Node index of the base station."""
         return self.n_robots
+
+    @property
+    def in_flight(self) -> int:
+        """Number of messages sent and not yet arrived (``delay > 0``)."""
+        return len(self._in_flight)
 
     def record(self, m: Measurement) -> None:
         """Add robot ``m.robot``'s own new measurement to its outbox log (in step order)."""
@@ -73,11 +136,42 @@ class Communication:
         return self.own_logs[robot][bisect_right(self._steps[robot], tau):]
 
     def forget(self, robot: int) -> None:
-        """A robot failed: its unshared log is lost and its contact times reset."""
+        """A robot failed: its unshared log is lost, its contact times and pointers reset, and
+        the messages in flight to it are lost."""
         self.own_logs[robot] = []
         self._steps[robot] = []
-        self.last_contact[robot, :] = -1
-        self.last_contact[:, robot] = -1
+        for arr in (self.last_contact, self.sent, self.delivered):
+            arr[robot, :] = -1
+            arr[:, robot] = -1
+        self._epoch[robot] += 1
+
+    def _dropped(self, count: int) -> np.ndarray:
+        """Which of ``count`` messages are lost (no draw without drops)."""
+        if self.drop_prob == 0.0 or count == 0:
+            return np.zeros(count, dtype=bool)
+        return self.rng.random(count) < self.drop_prob
+
+    def _send(self, t: int, sender: int, receiver: int, msgs: list, inbox: list,
+              outbox: bool) -> None:
+        """Deliver ``msgs`` now (``delay = 0``) or put them in flight."""
+        if self.delay == 0:
+            inbox[receiver].extend(msgs)
+            if outbox:
+                self.delivered[sender, receiver] = t
+            return
+        self._in_flight.append((t + self.delay, receiver, int(self._epoch[receiver]), sender,
+                                int(self._epoch[sender]), t, msgs, outbox))
+
+    def _arrivals(self, t: int, inbox: list) -> None:
+        """Messages arriving at step ``t``, to receivers that have not failed since."""
+        q = self._in_flight
+        while q and q[0][0] <= t:
+            _, r, r_epoch, s, s_epoch, sent_at, msgs, outbox = q.popleft()
+            if self._epoch[r] != r_epoch:
+                continue  # the receiver failed meanwhile: lost with it
+            inbox[r].extend(msgs)
+            if outbox and self._epoch[s] == s_epoch:
+                self.delivered[s, r] = max(self.delivered[s, r], sent_at)
 
     def route(self, t: int, robot_positions: np.ndarray, base_position, measurements,
               failed: np.ndarray) -> tuple[np.ndarray, list[list[Measurement]]]:
@@ -89,7 +183,11 @@ class Communication:
         its last position) reaches the working robots within ``R_c`` and the base station, and
         its unshared log is lost (:meth:`forget`).  Then the working robots and the base
         exchange what each has taken since their last contact (:meth:`exchange`; failed robots
-        do not communicate).
+        do not communicate).  Under faults (module notes) messages may be lost or arrive later.
+        Last, the outboxes are pruned of readings every node holds.
+
+        The caller must incorporate every node's batch (a failed robot's belief excepted, which
+        is replaced by a copy of the base station's): pruning relies on it.
 
         Returns the robots' ``(n, n)`` adjacency of the exchange and, for every node (robots,
         then the base station), the measurements it receives this step (own reading and
@@ -104,18 +202,39 @@ class Communication:
         for i in range(n):
             m = measurements[i]
             if failed[i]:
-                for j in range(n + 1):  # the base hears every robot's heartbeat
-                    if j != i and (j == n or (not failed[j] and near[i, j])):
-                        batches[j].append(m)
+                hear = [j for j in range(n + 1)  # the base hears every robot's heartbeat
+                        if j != i and (j == n or (not failed[j] and near[i, j]))]
+                lost = self._dropped(len(hear) - 1)  # never the base's (the last)
+                for j, drop in zip(hear, [*lost, False], strict=True):
+                    if not drop:
+                        self._send(t, i, j, [m], batches, outbox=False)
                 self.forget(i)
             else:
                 batches[i].append(m)
                 self.record(m)
         active = np.append(~failed, True)
         adj, inbox = self._exchange(t, near & active[:, None] & active[None, :])
+        self._arrivals(t, inbox)
         for j in range(n + 1):
             batches[j].extend(inbox[j])
+        for j in np.flatnonzero(failed):  # its successor starts from the base's belief
+            self.delivered[:, j] = self.delivered[:, n]
+        self._prune()
         return adj[:n, :n], batches
+
+    def _prune(self) -> None:
+        """Drop from each outbox the readings every other node's belief holds."""
+        for r in range(self.n_robots):
+            steps = self._steps[r]
+            if not steps:
+                continue
+            row = self.delivered[r]
+            horizon = min(int(row[:r].min(initial=steps[-1])),
+                          int(row[r + 1:].min(initial=steps[-1])))
+            cut = bisect_right(steps, horizon)
+            if cut:
+                del self.own_logs[r][:cut]
+                del steps[:cut]
 
     def exchange(self, t: int, node_positions: np.ndarray, active=None
                  ) -> tuple[np.ndarray, list[list]]:
@@ -123,24 +242,30 @@ class Communication:
 
         ``active (n + 1,)`` marks the nodes that can communicate (failed robots cannot).
         Returns the adjacency used and, for every node, the list of measurements it receives
-        (other robots' own measurements taken after their last contact with it).
+        (other robots' own measurements taken after their last contact with it, and what
+        arrives now under ``delay``).
         """
         adj = disk_adjacency(node_positions, self.radius)
         if active is not None:
             act = np.asarray(active, dtype=bool)
             adj &= act[:, None] & act[None, :]
-        return self._exchange(t, adj)
+        adj, inbox = self._exchange(t, adj)
+        self._arrivals(t, inbox)
+        return adj, inbox
 
     def _exchange(self, t: int, adj: np.ndarray) -> tuple[np.ndarray, list[list]]:
-        """:meth:`exchange` over a given node adjacency ``(n + 1, n + 1)``."""
-        inbox: list[list[Measurement]] = [[] for _ in range(self.n_robots + 1)]
-        for i, j in zip(*np.nonzero(np.triu(adj)), strict=True):
-            tau = self.last_contact[i, j]
-            if tau >= t:
-                continue
-            if i < self.n_robots:
-                inbox[j].extend(self._since(i, tau))
-            if j < self.n_robots:
-                inbox[i].extend(self._since(j, tau))
+        """:meth:`exchange` over a given node adjacency ``(n + 1, n + 1)`` (no arrivals)."""
+        n = self.n_robots
+        inbox: list[list[Measurement]] = [[] for _ in range(n + 1)]
+        pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(adj)), strict=True)
+                 if self.last_contact[i, j] < t]
+        lost = self._dropped(2 * len(pairs)).reshape(-1, 2)
+        for (i, j), drop in zip(pairs, lost, strict=True):
+            for (src, dst), d in zip(((i, j), (j, i)), drop, strict=True):
+                if src == n or d:
+                    continue  # the base has no readings of its own; a lost message is resent
+                self._send(t, src, dst, self._since(src, self.sent[src, dst]), inbox,
+                           outbox=True)
+                self.sent[src, dst] = t
             self.last_contact[i, j] = self.last_contact[j, i] = t
         return adj, inbox
