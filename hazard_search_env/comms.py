@@ -8,15 +8,21 @@ robot that took them.  A robot's failure, with its last position, is observed by
 ``R_c`` of it at that time and by the base station, which hears every robot's heartbeat.  The
 measurements a robot had not shared when it failed are lost with it.
 
-**Faults** (``drop_prob``, ``delay``; both 0 by default, when no random draw is made and the
-protocol is the one above).  A *message* is one direction of one contact (the sender's own
-readings since what the receiver last acknowledged) or one failure notice to a neighbour:
+**Faults** (``drop_prob``, ``delay``, ``radio_failure_prob``; all 0 by default, when no random
+draw is made and the protocol is the one above).  A *message* is one direction of one contact
+(the sender's own readings since what the receiver last acknowledged) or one failure notice to a
+neighbour:
 
 * each message is lost with probability ``drop_prob`` (one uniform draw per message, from the
   generator given, in a fixed order: notices by failed robot and receiver, then contacts in
   row-major pair order, ``i -> j`` before ``j -> i``);
 * a delivered message arrives exactly ``delay`` steps after it was sent (``delay = 0``: in the
-  step it was sent) and is incorporated in the receiver's batch of that step.
+  step it was sent) and is incorporated in the receiver's batch of that step;
+* at the start of every step each working robot's radio fails with probability
+  ``radio_failure_prob`` (one draw per robot, before the drops), for the rest of that robot's
+  life: it neither sends nor receives, keeps its own readings (in its belief and its outbox,
+  which nobody can empty), and when it fails nobody hears it (no notice, no heartbeat; the
+  robot is still replaced at the base, with a working radio).
 
 What is sent again: the link acknowledges delivered messages, so the sender's pointer for a
 receiver (:attr:`Communication.sent`) advances only when a message gets through; a lost contact
@@ -76,8 +82,11 @@ class Communication:
         Probability that a message is lost (default 0; see the module notes).
     delay : int
         Steps between sending and arrival of every delivered message (default 0).
+    radio_failure_prob : float
+        Per-step probability that a working robot's radio fails for good (default 0).
     rng : numpy.random.Generator, optional
-        The draws of the drops; required when ``drop_prob > 0``.
+        The draws of the faults; required when ``drop_prob`` or ``radio_failure_prob`` is
+        above 0.
 
     Attributes
     ----------
@@ -92,16 +101,20 @@ class Communication:
     """
 
     def __init__(self, n_robots: int, radius: float, drop_prob: float = 0.0, delay: int = 0,
-                 rng: np.random.Generator | None = None) -> None:
+                 rng: np.random.Generator | None = None, radio_failure_prob: float = 0.0
+                 ) -> None:
         self.n_robots = int(n_robots)
         self.radius = float(radius)
         if not 0.0 <= float(drop_prob) <= 1.0:
             raise ValueError(f"drop_prob must lie in [0, 1], got {drop_prob!r}")
         if isinstance(delay, bool) or int(delay) != delay or delay < 0:
             raise ValueError(f"delay must be an integer >= 0, got {delay!r}")
-        if drop_prob > 0 and rng is None:
-            raise ValueError("rng is required when drop_prob > 0")
+        if not 0.0 <= float(radio_failure_prob) <= 1.0:
+            raise ValueError(f"radio_failure_prob must lie in [0, 1], got {radio_failure_prob!r}")
+        if (drop_prob > 0 or radio_failure_prob > 0) and rng is None:
+            raise ValueError("rng is required when drop_prob or radio_failure_prob is above 0")
         self.drop_prob = float(drop_prob)
+        self.radio_failure_prob = float(radio_failure_prob)
         self.delay = int(delay)
         self.rng = rng
         n = self.n_robots + 1
@@ -111,6 +124,8 @@ class Communication:
         self.own_logs: list[list[Measurement]] = [[] for _ in range(self.n_robots)]
         self._steps: list[list[int]] = [[] for _ in range(self.n_robots)]
         self._epoch = np.zeros(n, dtype=np.int64)  # renewed when a robot fails
+        #: whether each robot's radio works (the base station's always does)
+        self.radio_ok = np.ones(self.n_robots, dtype=bool)
         # (arrival, receiver, receiver epoch, sender, sender epoch, sent at, readings, outbox?)
         self._in_flight: deque = deque()
 
@@ -144,6 +159,7 @@ class Communication:
             arr[robot, :] = -1
             arr[:, robot] = -1
         self._epoch[robot] += 1
+        self.radio_ok[robot] = True  # its successor has a working radio
 
     def _dropped(self, count: int) -> np.ndarray:
         """Which of ``count`` messages are lost (no draw without drops)."""
@@ -167,8 +183,8 @@ class Communication:
         q = self._in_flight
         while q and q[0][0] <= t:
             _, r, r_epoch, s, s_epoch, sent_at, msgs, outbox = q.popleft()
-            if self._epoch[r] != r_epoch:
-                continue  # the receiver failed meanwhile: lost with it
+            if self._epoch[r] != r_epoch or (r < self.n_robots and not self.radio_ok[r]):
+                continue  # the receiver failed, or its radio did, meanwhile: lost
             inbox[r].extend(msgs)
             if outbox and self._epoch[s] == s_epoch:
                 self.delivered[s, r] = max(self.delivered[s, r], sent_at)
@@ -196,14 +212,19 @@ class Communication:
         """
         n = self.n_robots
         failed = np.asarray(failed, dtype=bool)
+        if self.radio_failure_prob > 0.0:
+            self.radio_ok &= ~(self.rng.random(n) < self.radio_failure_prob)
         nodes = np.vstack([robot_positions, np.asarray(base_position, dtype=np.float64)[None]])
         near = disk_adjacency(nodes, self.radius)
         batches: list[list[Measurement]] = [[] for _ in range(n + 1)]
         for i in range(n):
             m = measurements[i]
-            if failed[i]:
+            if failed[i] and not self.radio_ok[i]:
+                self.forget(i)  # nobody hears a robot without a radio fail
+            elif failed[i]:
+                ok = ~failed & self.radio_ok
                 hear = [j for j in range(n + 1)  # the base hears every robot's heartbeat
-                        if j != i and (j == n or (not failed[j] and near[i, j]))]
+                        if j != i and (j == n or (ok[j] and near[i, j]))]
                 lost = self._dropped(len(hear) - 1)  # never the base's (the last)
                 for j, drop in zip(hear, [*lost, False], strict=True):
                     if not drop:
@@ -212,7 +233,7 @@ class Communication:
             else:
                 batches[i].append(m)
                 self.record(m)
-        active = np.append(~failed, True)
+        active = np.append(~failed & self.radio_ok, True)
         adj, inbox = self._exchange(t, near & active[:, None] & active[None, :])
         self._arrivals(t, inbox)
         for j in range(n + 1):
@@ -223,14 +244,17 @@ class Communication:
         return adj[:n, :n], batches
 
     def _prune(self) -> None:
-        """Drop from each outbox the readings every other node's belief holds."""
+        """Drop from each outbox the readings that every node that may still receive one holds
+        (a robot without a radio never receives again; its successor starts from the base
+        station's belief, which is a node)."""
+        listening = np.append(self.radio_ok, True)
         for r in range(self.n_robots):
             steps = self._steps[r]
             if not steps:
                 continue
-            row = self.delivered[r]
-            horizon = min(int(row[:r].min(initial=steps[-1])),
-                          int(row[r + 1:].min(initial=steps[-1])))
+            others = listening.copy()
+            others[r] = False
+            horizon = int(self.delivered[r][others].min(initial=steps[-1]))
             cut = bisect_right(steps, horizon)
             if cut:
                 del self.own_logs[r][:cut]

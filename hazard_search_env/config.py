@@ -100,6 +100,8 @@ class HazardSearchConfig:
         direction, or a failure notice to a neighbour) is lost (0).  A lost packet is sent again
         at the next contact; see ``docs/design.md``, "Communication faults".
     comm_delay : every delivered message arrives exactly this many steps after it was sent (0).
+    comm_radio_failure_prob : per-step probability that a working robot's radio fails for the
+        rest of its life (0): it neither sends nor receives, and its failure goes unheard.
     approximation : MI approximation for the reference controller (``"ff"``).
 
     Environment
@@ -158,6 +160,7 @@ class HazardSearchConfig:
     comm_radius: float = 12.0
     comm_drop_prob: float = 0.0
     comm_delay: int = 0
+    comm_radio_failure_prob: float = 0.0
     approximation: str = "ff"
     # environment
     max_cycles: int = 200
@@ -242,6 +245,7 @@ class HazardSearchConfig:
         length("comm_radius", low_open=False)
         r("comm_drop_prob", 0, 1)
         r("comm_delay", 0, lim["comm_delay"], integer=True)
+        r("comm_radio_failure_prob", 0, 1)
         if self.approximation not in APPROXIMATIONS:
             raise ValueError(
                 f"approximation must be one of {APPROXIMATIONS}, got {self.approximation!r}"

@@ -187,7 +187,8 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.world = World(cfg, self._np_random, targets=options.get("targets"),
                            hazards=options.get("hazards"), robots=options.get("robots"))
         self.comms = Communication(cfg.n_robots, cfg.comm_radius, drop_prob=cfg.comm_drop_prob,
-                                   delay=cfg.comm_delay, rng=self._comm_rng())
+                                   delay=cfg.comm_delay, rng=self._comm_rng(),
+                                   radio_failure_prob=cfg.comm_radio_failure_prob)
         memo = ModelMemo()  # one for every belief: rows and likelihoods are computed once
         if cfg.shared_belief:
             team = self._new_belief(memo)
@@ -215,7 +216,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         """The generator of the communication faults: a child of the env's (``spawn``, which
         takes no draw from it), only when a fault is configured, so fault-free episodes make
         exactly the draws they always made."""
-        if self.config.comm_drop_prob == 0.0:
+        if self.config.comm_drop_prob == 0.0 and self.config.comm_radio_failure_prob == 0.0:
             return None
         return self._np_random.spawn(1)[0]
 

@@ -200,3 +200,39 @@ def test_posterior_is_independent_of_batching_up_to_rounding_without_adaptation(
         np.testing.assert_allclose(e.hazards.probs, one.hazards.probs, rtol=1e-11, atol=1e-300)
         np.testing.assert_allclose(e.targets.probs, one.targets.probs, rtol=1e-11, atol=1e-300)
         assert abs(e.entropy() - one.entropy()) < 1e-11
+
+
+def test_a_robot_without_a_radio_neither_sends_nor_receives_and_fails_unheard():
+    env = run(steps=80, comm_radio_failure_prob=0.05)
+    c = env.comms
+    assert env.comms.rng is not None and env.world.failures.sum() > 0
+    for e in beliefs(env):
+        keys = [x.key for x in e.log]
+        assert len(keys) == len(set(keys))
+    # a robot whose radio died keeps what it took since; nobody else holds it
+    unsent = 0
+    for i in np.flatnonzero(~c.radio_ok):
+        last = np.delete(c.delivered[i], i).max()
+        kept = {x.key for x in c.own_logs[i] if x.step > last}
+        assert kept <= {x.key for x in env.estimators[i].log}
+        for j, e in enumerate(beliefs(env)):
+            if j != i:
+                assert not kept & {x.key for x in e.log}
+        unsent += len(kept)
+    assert unsent > 0
+    plain = run(steps=80)
+    assert plain._np_random.bit_generator.state == env._np_random.bit_generator.state
+
+
+def test_a_dead_radio_blocks_contacts_unit():
+    c = Communication(n_robots=2, radius=5.0, radio_failure_prob=0.5, rng=Draws(0.9, 0.1))
+    pos = np.array([[0.0, 0.0], [1.0, 0.0]])
+    _, batches = c.route(1, pos, [2.0, 0.0], [m(0, 1), m(1, 1)], np.zeros(2, dtype=bool))
+    assert c.radio_ok.tolist() == [True, False]
+    assert [x.key for x in batches[0]] == [(0, 0, 1)]  # nothing from robot 1
+    assert [x.key for x in batches[1]] == [(1, 0, 1)]  # its own reading only
+    assert [x.key for x in batches[2]] == [(0, 0, 1)]
+    c.rng = Draws(0.9, 0.9)
+    _, batches = c.route(2, pos, [2.0, 0.0], [m(0, 2), m(1, 2, f=1)], np.array([False, True]))
+    assert all(x.robot == 0 for b in batches for x in b)  # its failure goes unheard
+    assert c.radio_ok.all()  # the successor has a radio
