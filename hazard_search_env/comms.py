@@ -51,6 +51,8 @@ from .world import Measurement
 
 __all__ = ["Communication", "disk_adjacency", "disk_neighbors"]
 
+_NEVER = np.iinfo(np.int64).max  # the diagonal of ``delivered``: a node never sends to itself
+
 
 def disk_adjacency(positions: np.ndarray, radius: float) -> np.ndarray:
     """Boolean ``(N, N)`` adjacency of the disk model: ``|q_i - q_j| <= R_c``, no self-loops."""
@@ -97,7 +99,7 @@ class Communication:
         message that got through (acknowledged); the next contact sends the rest.
     delivered : (n + 1, n + 1) int
         ``delivered[i, j]``: the step up to which ``j``'s belief holds all of ``i``'s own
-        readings (what outbox pruning relies on).
+        readings (what outbox pruning relies on); the diagonal holds the largest int64.
     """
 
     def __init__(self, n_robots: int, radius: float, drop_prob: float = 0.0, delay: int = 0,
@@ -121,6 +123,7 @@ class Communication:
         self.last_contact = np.full((n, n), -1, dtype=np.int64)
         self.sent = np.full((n, n), -1, dtype=np.int64)
         self.delivered = np.full((n, n), -1, dtype=np.int64)
+        np.fill_diagonal(self.delivered, _NEVER)
         self.own_logs: list[list[Measurement]] = [[] for _ in range(self.n_robots)]
         self._steps: list[list[int]] = [[] for _ in range(self.n_robots)]
         self._epoch = np.zeros(n, dtype=np.int64)  # renewed when a robot fails
@@ -158,6 +161,7 @@ class Communication:
         for arr in (self.last_contact, self.sent, self.delivered):
             arr[robot, :] = -1
             arr[:, robot] = -1
+        self.delivered[robot, robot] = _NEVER
         self._epoch[robot] += 1
         self.radio_ok[robot] = True  # its successor has a working radio
 
@@ -233,13 +237,17 @@ class Communication:
             else:
                 batches[i].append(m)
                 self.record(m)
-        active = np.append(~failed & self.radio_ok, True)
+        working = ~failed if self.radio_failure_prob == 0.0 else ~failed & self.radio_ok
+        active = np.append(working, True)
         adj, inbox = self._exchange(t, near & active[:, None] & active[None, :])
-        self._arrivals(t, inbox)
+        if self._in_flight:
+            self._arrivals(t, inbox)
         for j in range(n + 1):
             batches[j].extend(inbox[j])
-        for j in np.flatnonzero(failed):  # its successor starts from the base's belief
-            self.delivered[:, j] = self.delivered[:, n]
+        if failed.any():
+            for j in np.flatnonzero(failed):  # its successor starts from the base's belief
+                self.delivered[:, j] = self.delivered[:, n]
+                self.delivered[j, j] = _NEVER
         self._prune()
         return adj[:n, :n], batches
 
@@ -247,16 +255,13 @@ class Communication:
         """Drop from each outbox the readings that every node that may still receive one holds
         (a robot without a radio never receives again; its successor starts from the base
         station's belief, which is a node)."""
-        listening = np.append(self.radio_ok, True)
-        for r in range(self.n_robots):
+        held = self.delivered[: self.n_robots]  # the diagonal holds _NEVER: no self-delivery
+        if not self.radio_ok.all():
+            held = np.where(np.append(self.radio_ok, True)[None, :], held, _NEVER)
+        for r, horizon in enumerate(held.min(axis=1).tolist()):
             steps = self._steps[r]
-            if not steps:
-                continue
-            others = listening.copy()
-            others[r] = False
-            horizon = int(self.delivered[r][others].min(initial=steps[-1]))
-            cut = bisect_right(steps, horizon)
-            if cut:
+            if steps and steps[0] <= horizon:
+                cut = bisect_right(steps, horizon)
                 del self.own_logs[r][:cut]
                 del steps[:cut]
 
@@ -281,15 +286,19 @@ class Communication:
         """:meth:`exchange` over a given node adjacency ``(n + 1, n + 1)`` (no arrivals)."""
         n = self.n_robots
         inbox: list[list[Measurement]] = [[] for _ in range(n + 1)]
-        pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(adj)), strict=True)
-                 if self.last_contact[i, j] < t]
-        lost = self._dropped(2 * len(pairs)).reshape(-1, 2)
-        for (i, j), drop in zip(pairs, lost, strict=True):
-            for (src, dst), d in zip(((i, j), (j, i)), drop, strict=True):
-                if src == n or d:
-                    continue  # the base has no readings of its own; a lost message is resent
-                self._send(t, src, dst, self._since(src, self.sent[src, dst]), inbox,
-                           outbox=True)
-                self.sent[src, dst] = t
-            self.last_contact[i, j] = self.last_contact[j, i] = t
+        rows, cols = np.nonzero(np.triu(adj))
+        last = self.last_contact
+        pairs = [(i, j) for i, j in zip(rows.tolist(), cols.tolist(), strict=True)
+                 if last[i, j] < t]
+        lost = self._dropped(2 * len(pairs)).tolist() if self.drop_prob > 0.0 else None
+        sent = self.sent
+        for k, (i, j) in enumerate(pairs):
+            # the base has no readings of its own; a lost message is resent at the next contact
+            if i < n and not (lost and lost[2 * k]):
+                self._send(t, i, j, self._since(i, sent[i, j]), inbox, outbox=True)
+                sent[i, j] = t
+            if j < n and not (lost and lost[2 * k + 1]):
+                self._send(t, j, i, self._since(j, sent[j, i]), inbox, outbox=True)
+                sent[j, i] = t
+            last[i, j] = last[j, i] = t
         return adj, inbox
