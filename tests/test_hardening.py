@@ -237,8 +237,10 @@ def test_fuzz_configs_are_refused_with_value_error_or_fit_the_budget(fields):
         cfg = HazardSearchConfig(**fields)
     except ValueError as err:
         msg = str(err)
-        assert any(name in msg for name in (*FIELDS, "root_cells", "min_leaf_size",
-                                            "memory_budget", "base_station")), msg
+        # a given field, or one whose range depends on it
+        assert any(name in msg for name in (*fields, "root_cells", "min_leaf_size",
+                                            "memory_budget", "base_station", "max_leaves",
+                                            "sample_spacing")), msg
         return
     assert cfg.memory_estimate()["total"] <= cfg.memory_budget
 
