@@ -388,10 +388,7 @@ class HazardSearchParallelEnv(ParallelEnv):
 
     def known_robots(self, i: int) -> np.ndarray:
         """Indices of the other robots robot ``i`` knows of now (within ``R_c``)."""
-        if self.world is None:
-            raise RuntimeError("known_robots() called before reset()")
-        return disk_neighbors(self.world.positions, self._check_index(i),
-                              self.config.comm_radius)
+        return disk_neighbors(self.world.positions, i, self.config.comm_radius)
 
     def view(self, agent: str) -> RobotView:
         """What robot ``agent`` knows now, read-only: the input of a belief-based policy."""

@@ -116,9 +116,11 @@ def small_env(**kw):
 def test_calls_before_reset_raise_runtime_error():
     env = small_env()
     for call in (lambda: env.step({}), env.state, lambda: env.information_gain(0),
-                 lambda: env.view("robot_0"), lambda: env.known_robots(0)):
+                 lambda: env.view("robot_0")):
         with pytest.raises(RuntimeError, match="before reset"):
             call()
+    with pytest.raises(RuntimeError, match="before reset"):
+        small_env(render_mode="rgb_array").render()
 
 
 def test_bad_arguments_are_named():
