@@ -95,6 +95,7 @@ def test_evaluate_rllib_policy_and_the_ray_backend_agree_with_the_process_pool(t
                             "--out", str(tmp_path / "ray")])
     assert not ray.is_initialized()
     assert [r["policy"] for r in local] == [f"rllib:{trained}"] * 2 + ["random"] * 2
-    strip = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in local]
-    assert strip == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in on_ray]
+    timing = {"wall_time_s", "act_seconds"}  # the only columns that may differ
+    strip = [{k: v for k, v in r.items() if k not in timing} for r in local]
+    assert strip == [{k: v for k, v in r.items() if k not in timing} for r in on_ray]
     assert (tmp_path / "ray" / "results.csv").stat().st_size > 0
