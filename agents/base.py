@@ -18,6 +18,7 @@ that need the ground truth are the evaluation harness's business (``baselines.co
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Protocol, runtime_checkable
 
@@ -26,7 +27,13 @@ import numpy as np
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.views import RobotView
 
-__all__ = ["Policy", "config_of", "unwrap", "views_for"]
+__all__ = ["OBS_FIELDS", "Policy", "check_trained_config", "config_of", "unwrap", "views_for"]
+
+#: Config fields that change what an observation means (its size, scaling or geometry).  A learned
+#: policy evaluated on a config that differs in one of these gets a warning (an error, for the
+#: size).
+OBS_FIELDS = ("width", "height", "sensor_radius", "hazard_cells", "max_cycles", "comm_radius",
+              "max_targets", "max_hazards")
 
 
 @runtime_checkable
@@ -66,3 +73,21 @@ def config_of(source) -> HazardSearchConfig | None:
     if source is None:
         return None
     return getattr(unwrap(source), "config", None)
+
+
+def check_trained_config(name: str, views, size: int, expected: int,
+                         trained: HazardSearchConfig | None, checked: set) -> None:
+    """A learned policy's guard: raise if the observation ``size`` is not the ``expected`` one,
+    and warn once per env config (remembered in ``checked``) that differs from the ``trained``
+    config in an :data:`OBS_FIELDS` field."""
+    if size != expected:
+        raise ValueError(f"observation size {size} does not match the policy's {expected}; "
+                         "evaluate on the config it was trained on (see its config.json)")
+    config = config_of(views)
+    if config is None or trained is None or config in checked:
+        return
+    checked.add(config)
+    diff = [f for f in OBS_FIELDS if getattr(config, f) != getattr(trained, f)]
+    if diff:
+        warnings.warn(f"{name}: env config differs from the training config in {diff}",
+                      stacklevel=4)

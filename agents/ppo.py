@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import json
 import pickle
-import warnings
 from collections.abc import Callable, Sequence
 from copy import deepcopy
 from pathlib import Path
@@ -45,7 +44,7 @@ from torch import nn
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.observation import ObservationLayout
 
-from .base import config_of
+from .base import OBS_FIELDS, check_trained_config
 
 __all__ = [
     "ParallelEnvVecEnv",
@@ -65,10 +64,6 @@ VECNORM_FILE = "vecnormalize.pkl"
 CONFIG_FILE = "config.json"
 META_FILE = "meta.json"
 
-#: Config fields that change what an observation means (its size, scaling or geometry).  A model
-#: evaluated on a config that differs in one of these gets a warning (or an error, for the size).
-OBS_FIELDS = ("width", "height", "sensor_radius", "hazard_cells", "max_cycles", "comm_radius",
-              "max_targets", "max_hazards")
 
 
 # ---- the vectorized adapter --------------------------------------------------------------------
@@ -360,18 +355,8 @@ class PPOPolicy:
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def _check(self, views, size: int) -> None:
-        expected = self.model.observation_space.shape[0]
-        if size != expected:
-            raise ValueError(f"observation size {size} does not match the model's {expected}; "
-                             "evaluate on the config it was trained on (see its config.json)")
-        config = config_of(views)
-        if config is None or self.config is None or config in self._checked:
-            return
-        self._checked.add(config)
-        diff = [f for f in OBS_FIELDS if getattr(config, f) != getattr(self.config, f)]
-        if diff:
-            warnings.warn(f"{self.name}: env config differs from the training config in {diff}",
-                          stacklevel=3)
+        check_trained_config(self.name, views, size, self.model.observation_space.shape[0],
+                             self.config, self._checked)
 
     def act(self, views, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Actions from the observations alone (``views``, or an env, only name the config for

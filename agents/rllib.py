@@ -31,14 +31,13 @@ from __future__ import annotations
 
 import json
 import os
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from hazard_search_env.config import HazardSearchConfig
 
-from .base import config_of
+from .base import check_trained_config
 
 __all__ = ["ENV_NAME", "MODULE_ID", "CHECKPOINT_DIR", "CONFIG_FILE", "RLlibPolicy",
            "env_creator", "register", "shared_policy", "module_path"]
@@ -48,10 +47,6 @@ MODULE_ID = "shared"
 CHECKPOINT_DIR = "checkpoint"
 CONFIG_FILE = "config.json"
 
-#: Config fields that change what an observation means (as ``agents.ppo.OBS_FIELDS``, which
-#: imports stable-baselines3, absent from an RLlib install).
-OBS_FIELDS = ("width", "height", "sensor_radius", "hazard_cells", "max_cycles", "comm_radius",
-              "max_targets", "max_hazards")
 
 # Ray reports usage statistics over the network by default; this project never does.
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -159,14 +154,4 @@ class RLlibPolicy:
     def _check(self, views, size: int) -> None:
         space = getattr(self.module, "observation_space", None)
         expected = getattr(space, "shape", (size,))[0] if space is not None else size
-        if size != expected:
-            raise ValueError(f"observation size {size} does not match the module's {expected}; "
-                             "evaluate on the config it was trained on (see its config.json)")
-        config = config_of(views)
-        if config is None or self.config is None or config in self._checked:
-            return
-        self._checked.add(config)
-        diff = [f for f in OBS_FIELDS if getattr(config, f) != getattr(self.config, f)]
-        if diff:
-            warnings.warn(f"{self.name}: env config differs from the training config in {diff}",
-                          stacklevel=3)
+        check_trained_config(self.name, views, size, expected, self.config, self._checked)
