@@ -63,7 +63,6 @@ QUICK = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=
 
 def _one(args: tuple) -> tuple[dict, np.ndarray]:
     config_dict, spec, seed, steps = args
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     config = HazardSearchConfig.from_dict(config_dict)
     res, env = run_episode(config, make_policy(spec), seed, steps=steps)
     card = float(np.mean(np.abs(res.expected_targets[-1] - res.n_true_targets)))

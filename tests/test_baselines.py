@@ -67,3 +67,26 @@ def test_results_record_the_decision_time_of_every_policy(tmp_path):
     assert t["mi_gradient"] > t["random"] > 0  # the controller's decisions cost more
     assert all(float(r["act_seconds"]) < float(r["wall_time_s"]) for r in rows)
     assert "decisions (s per episode)" in (tmp_path / "results.md").read_text()
+
+
+def test_scripts_run_blas_on_one_thread_unless_told_otherwise():
+    """Two BLAS threads round a long dot product differently; the scripts' results (and the
+    README's) are single-threaded whatever the caller's environment."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "if sys.argv[1] == 'scripts':\n    import baselines  # noqa: F401\n"
+            "import numpy as np\n"
+            "rng = np.random.default_rng(0)\n"
+            "print(repr(float(np.dot(rng.random(300_000), rng.random(300_000)))))\n")
+    clean = {k: v for k, v in os.environ.items()
+             if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+
+    def run(mode, env):
+        return subprocess.run([sys.executable, "-c", code, mode], env=env, check=True,
+                              capture_output=True, text=True).stdout
+
+    single = run("plain", {**clean, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
+    assert run("scripts", clean) == single
