@@ -18,6 +18,7 @@ from hazard_search_env import information
 from hazard_search_env.comms import disk_adjacency
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.metrics import ospa_and_gospa
 from hazard_search_env.views import RobotView
 
 __all__ = ["make_policy", "check_policy_spec", "policy_specs_help", "POLICY_SPECS", "HelpFormatter",
@@ -153,9 +154,10 @@ def check_policy_spec(spec: str) -> None:
         make_policy(spec)
 
 
-def parse_overrides(items: list[str] | None) -> dict:
+def parse_overrides(items: list[str] | None, scenario: str = "paper") -> dict:
     """``["key=value", ...]`` to a dict; values are parsed as JSON when possible (numbers,
-    booleans, lists), ``a,b`` as a pair, else kept as strings.  Keys are checked by the config."""
+    booleans, lists), ``a,b`` as a pair, else kept as strings.  Keys are checked by the config
+    (of the preset ``scenario``)."""
     out: dict = {}
     for item in items or []:
         key, sep, raw = item.partition("=")
@@ -168,7 +170,7 @@ def parse_overrides(items: list[str] | None) -> dict:
         if isinstance(val, list):
             val = tuple(val)
         out[key.strip()] = val
-    HazardSearchConfig().replace(**out)  # validate now, with the field's name in the error
+    HazardSearchConfig.from_scenario(scenario, **out)  # validate now, naming the field
     return out
 
 
@@ -188,6 +190,8 @@ class EpisodeResult:
     extra: dict = field(default_factory=dict)
     #: wall time spent inside ``policy.act`` over the episode (s), nothing else
     act_seconds: float = 0.0
+    #: OSPA (m) of the evaluation-only team belief fed every reading, after every step
+    team_ospa: np.ndarray | None = None
 
     def time_to_ospa(self, threshold: float = 1.0) -> int | None:
         """First step where the robots' mean OSPA is below ``threshold``, or ``None``."""
@@ -221,7 +225,11 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
                 options: dict | None = None) -> tuple[EpisodeResult, HazardSearchParallelEnv]:
     """Run ``policy`` for ``steps`` (default ``max_cycles``) from ``reset(seed=seed)``.
 
-    The policy gets each robot's read-only view (``env.view``), never the env.  For the
+    The policy gets each robot's read-only view (``env.view``), never the env.  The harness
+    also keeps an evaluation-only *team belief* of the config's kind, fed every robot's reading
+    at every step (as the one belief of ``shared_belief`` would be), and records its OSPA
+    (``team_ospa``): with one-hop exchange a robot's own map of a large world stays mostly
+    prior, so this is the team's map.  No policy ever sees it.  For the
     reference policy with the FF approximation the harness also records how often the
     communication range cuts its cliques (:func:`ff_clique_cut`; ``extra["ff_cut_share"]``
     and ``extra["ff_mean_clique"]``).
@@ -236,6 +244,8 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
     cliques: list[tuple[int, bool]] = []
     agents = env.possible_agents
     rows = [[(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"]) for a in agents]]
+    team = env.new_belief()
+    team_ospa = [ospa_and_gospa(team.map_positions(), env.world.targets)[0]]
     t = 0
     act_seconds = 0.0
     while env.agents:
@@ -246,6 +256,8 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
         actions = policy.act(views, obs)
         act_seconds += time.perf_counter() - a0
         obs, rew, term, trunc, infos = env.step(actions)
+        team.incorporate(env.last_readings)
+        team_ospa.append(ospa_and_gospa(team.map_positions(), env.world.targets)[0])
         t += 1
         rows.append([(infos[a]["ospa"], infos[a]["entropy"], infos[a]["expected_targets"])
                      for a in agents])
@@ -257,6 +269,7 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
         ospa=arr[..., 0], entropy=arr[..., 1], expected_targets=arr[..., 2],
         n_true_targets=len(env.world.targets), failures=int(env.world.failures.sum()), steps=t,
         wall_time=time.perf_counter() - t0, act_seconds=act_seconds,
+        team_ospa=np.array(team_ospa, dtype=np.float64),
     )
     if cliques:
         res.extra["ff_cut_share"] = float(np.mean([cut for _, cut in cliques]))

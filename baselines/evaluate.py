@@ -40,6 +40,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.scenarios import SCENARIOS
 
 from .common import (
     HelpFormatter,
@@ -52,7 +53,7 @@ from .common import (
 
 COLUMNS = ["policy", "seed", "final_ospa", "failures", "final_entropy", "cardinality_error",
            "steps_to_ospa_1m", "n_true_targets", "steps", "wall_time_s", "ff_cut_share",
-           "act_seconds"]
+           "act_seconds", "team_final_ospa"]
 
 #: The OSPA cut-off c (m) of the env's metrics: OSPA lies in [0, c].
 OSPA_C = 10.0
@@ -79,6 +80,7 @@ def _one(args: tuple) -> tuple[dict, np.ndarray]:
         "wall_time_s": round(res.wall_time, 3),
         "ff_cut_share": res.extra.get("ff_cut_share", ""),
         "act_seconds": round(res.act_seconds, 4),
+        "team_final_ospa": float(res.team_ospa[-1]),
     }
     return row, res.ospa.mean(axis=1)
 
@@ -113,8 +115,9 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
     """The markdown table: mean ± 95% half-interval per policy (the interval clipped to the
     possible range in brackets where it leaves it)."""
     head = ("| policy | runs | final OSPA (m) | final entropy (nats) | cardinality error | "
-            "failures | steps to OSPA < 1 m (reached) | decisions (s per episode) |")
-    lines = [head, "|" + "---|" * 8]
+            "failures | steps to OSPA < 1 m (reached) | decisions (s per episode) | "
+            "team final OSPA (m) |")
+    lines = [head, "|" + "---|" * 9]
     for p in policies:
         rs = [r for r in rows if r["policy"] == p]
         cells = []
@@ -127,6 +130,9 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
         cells.append(f"{m:.1f} ± {h:.1f} ({hit.size}/{n_runs})" if hit.size else f"- (0/{n_runs})")
         act = [float(r["act_seconds"]) for r in rs if r.get("act_seconds", "") != ""]
         cells.append(f"{np.mean(act):.3g}" if act else "-")  # rows of older results lack it
+        team = [float(r["team_final_ospa"]) for r in rs if r.get("team_final_ospa", "") != ""]
+        cells.append(format_interval(*_ci95(np.array(team)), *BOUNDS["final_ospa"]) if team
+                     else "-")
         lines.append(f"| {p} | {len(rs)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -213,6 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
                    help="env config overrides, e.g. n_robots=6 comm_radius=8")
     p.add_argument("--quick", action="store_true", help="tiny world, 2 seeds, 15 steps")
+    p.add_argument("--scenario", default="paper", choices=sorted(SCENARIOS),
+                   help="the preset the config starts from (--config overrides apply on top)")
     return p
 
 
@@ -262,12 +270,12 @@ def _run_ray(jobs, address: str | None, workers: int, advance) -> dict:
 def main(argv: list[str] | None = None) -> list[dict]:
     args = build_parser().parse_args(argv)
     console = Console()
-    overrides = parse_overrides(args.config)
+    overrides = parse_overrides(args.config, scenario=args.scenario)
     if args.quick:
         overrides = {**QUICK, **overrides}
         args.seeds = min(args.seeds, 2)
         args.steps = args.steps or 15
-    config = HazardSearchConfig().replace(**overrides)
+    config = HazardSearchConfig.from_scenario(args.scenario, **overrides)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     if not policies:
         raise ValueError(f"--policies is empty ({args.policies!r}); specs:\n"

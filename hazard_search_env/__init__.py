@@ -11,8 +11,9 @@ __version__ = "0.1.0"
 import gymnasium as _gym
 
 from .config import HazardSearchConfig
+from .scenarios import SCENARIOS
 
-__all__ = ["HazardSearchConfig", "__version__"]
+__all__ = ["HazardSearchConfig", "SCENARIOS", "__version__"]
 
 # Gymnasium 1.x has no entry-point plugins: register on import.
 for _id, _entry in (

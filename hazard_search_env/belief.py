@@ -137,7 +137,12 @@ class Belief(Protocol):
         ...
 
     def coarse_maps(self, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
-        """Expected targets and hazards per pixel of ``grid``, each ``(nx * ny,)``."""
+        """Expected targets and hazards per pixel of ``grid``, each ``(nx * ny,)`` (cached per
+        grid: for grids that stay, like the observation's global one)."""
+        ...
+
+    def pixel_maps(self, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`coarse_maps` of a passing grid (an egocentric one), not cached."""
         ...
 
     # ---- models on its cells (eqs. 7-8) ---------------------------------------------------

@@ -20,12 +20,15 @@ from . import limits
 from .likelihood import BinaryModel
 from .models import TruncatedGaussian
 
-__all__ = ["HazardSearchConfig", "REFINE_RULES", "REWARD_MODES", "APPROXIMATIONS"]
+__all__ = ["HazardSearchConfig", "REFINE_RULES", "REWARD_MODES", "APPROXIMATIONS", "BELIEFS",
+           "START_LAYOUTS"]
 
 REFINE_RULES = ("paper", "conserving")
 REWARD_MODES = ("mi", "entropy")
 APPROXIMATIONS = ("full", "sn", "pw", "fi", "ff")
 PRIORS = ("cardinality", "sets")
+BELIEFS = ("exact", "factored")
+START_LAYOUTS = ("arc", "lattice")
 
 
 def _number(name, value, integer=False):
@@ -72,6 +75,9 @@ class HazardSearchConfig:
     target_min_separation : minimum distance between true targets (>= the smallest leaf).
     hazard_base_clearance : minimum distance of a true hazard from the base station.
     start_arc_radius : robots start spread on an arc of this radius around the base station.
+    start_layout : ``"arc"`` (that arc, the paper's start) or ``"lattice"`` (one robot per cell
+        of a ``ceil(sqrt(n)) x ceil(sqrt(n))`` lattice over the world, so a large team does not
+        start as one clique); replacements always start at the base station.
 
     Models (Sec. VI)
     ----------------
@@ -83,6 +89,12 @@ class HazardSearchConfig:
 
     Filters (Sec. III, V)
     ---------------------
+    belief : ``"exact"`` (the paper's RFS filters on an adaptive quadtree, default) or
+        ``"factored"`` (independent Bernoulli cells on fixed grids, for large worlds:
+        :mod:`.factored`).  Under ``"factored"`` the target cells are a regular grid of side
+        ``min_leaf_size`` and ``root_cells``, ``max_leaves``, ``tau_o``, ``tau_e``,
+        ``refine_rule`` and ``conserving_multi_share`` are ignored; ``max_targets`` and
+        ``max_hazards`` bound the drawn truth and the reported estimate, not the belief.
     max_targets, max_hazards : ``k_max`` of the target and hazard RFS (4 and 2).
     prior : ``"cardinality"`` (uniform over 0..k_max, then within) or ``"sets"``.
     root_cells : the target quadtree's initial grid (4 x 4 cells of 5 m).
@@ -132,6 +144,7 @@ class HazardSearchConfig:
     target_min_separation: float = 2.0
     hazard_base_clearance: float = 4.0
     start_arc_radius: float = 1.0
+    start_layout: str = "arc"
     # models
     sensor_p_fn: float = 0.05
     sensor_sigma: float = 2.0
@@ -143,6 +156,7 @@ class HazardSearchConfig:
     p_f: float = 0.001
     sample_spacing: float = 0.75
     # filters
+    belief: str = "exact"
     max_targets: int = 4
     max_hazards: int = 2
     prior: str = "cardinality"
@@ -174,7 +188,12 @@ class HazardSearchConfig:
     memory_budget: float = limits.DEFAULT_MEMORY_BUDGET
 
     def __post_init__(self) -> None:
-        lim = limits.field_limits("exact")
+        if self.belief not in BELIEFS:
+            raise ValueError(f"belief must be one of {BELIEFS}, got {self.belief!r}")
+        if self.start_layout not in START_LAYOUTS:
+            raise ValueError(f"start_layout must be one of {START_LAYOUTS}, got "
+                             f"{self.start_layout!r}")
+        lim = limits.field_limits(self.belief)
         low_len = limits.MIN_LENGTHS
 
         def set_(name, value):
@@ -232,7 +251,16 @@ class HazardSearchConfig:
             nx, ny = getattr(self, name)
             _check_range(f"{name}[0]", nx, 1, lim[name], integer=True)
             _check_range(f"{name}[1]", ny, 1, lim[name], integer=True)
-        r("min_leaf_size", low_len["min_leaf_size"], min(self.root_cell_size))
+        if self.belief == "exact":
+            r("min_leaf_size", low_len["min_leaf_size"], min(self.root_cell_size))
+        else:  # the quadtree is not used: the target grid's side, at most the world's
+            r("min_leaf_size", low_len["min_leaf_size"], min(self.width, self.height))
+            for axis, cells in zip("xy", self.target_grid_shape, strict=True):
+                if cells > lim["target_grid"]:
+                    raise ValueError(
+                        f"min_leaf_size={self.min_leaf_size} gives {cells} target cells along "
+                        f"{axis}; at most {lim['target_grid']} are allowed (min_leaf_size >= "
+                        f"{max(self.width, self.height) / lim['target_grid']:g} here)")
         n_root = self.root_cells[0] * self.root_cells[1]
         r("max_leaves", max(n_root, 1), lim["max_leaves"], integer=True)
         r("tau_o", 0, 1, low_open=True, high_open=True)
@@ -264,7 +292,7 @@ class HazardSearchConfig:
     def memory_estimate(self) -> dict[str, int]:
         """Upper estimate in bytes of what an env of this config allocates, by part
         (:func:`.limits.memory_estimate`); checked against ``memory_budget`` when built."""
-        return limits.memory_estimate(self, "exact")
+        return limits.memory_estimate(self, self.belief)
 
     # ---- derived values -------------------------------------------------------------------
     @property
@@ -286,6 +314,12 @@ class HazardSearchConfig:
     def failure(self) -> BinaryModel:
         """The failure model of eq. (2): kernel ``g_h``, leak ``p_f``."""
         return BinaryModel(self.failure_model, self.p_f)
+
+    @property
+    def target_grid_shape(self) -> tuple[int, int]:
+        """Cells of the factored belief's target grid: ``ceil(W / min_leaf_size)`` along x."""
+        return (max(1, math.ceil(self.width / self.min_leaf_size - 1e-9)),
+                max(1, math.ceil(self.height / self.min_leaf_size - 1e-9)))
 
     @property
     def root_cell_size(self) -> tuple[float, float]:
@@ -310,6 +344,16 @@ class HazardSearchConfig:
             v = getattr(self, f.name)
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
+
+    @classmethod
+    def from_scenario(cls, name: str, **overrides: Any) -> HazardSearchConfig:
+        """The config of a named preset of :data:`~hazard_search_env.scenarios.SCENARIOS` with
+        ``overrides`` applied (validated; unknown keys raise)."""
+        from .scenarios import scenario_fields
+
+        fields = scenario_fields(name)
+        fields.update(overrides)
+        return cls.from_dict(fields)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> HazardSearchConfig:

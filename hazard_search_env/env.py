@@ -14,8 +14,9 @@ from .belief import Belief, IncorporateResult
 from .comms import Communication, disk_adjacency, disk_neighbors
 from .config import HazardSearchConfig
 from .estimator import ExactBelief, ModelMemo
+from .factored import FactoredBelief, RowMemo, reading_informations
 from .metrics import ospa_and_gospa
-from .observation import ObservationLayout, PixelGrid
+from .observation import GLOBAL_SHAPE, ObservationLayout, PixelGrid
 from .views import ReadOnlyBelief, RobotView
 from .world import Measurement, World
 
@@ -109,7 +110,12 @@ class HazardSearchParallelEnv(ParallelEnv):
     }
 
     def __init__(self, config: HazardSearchConfig | dict | None = None,
-                 render_mode: str | None = None, **kwargs: Any) -> None:
+                 render_mode: str | None = None, scenario: str | None = None,
+                 **kwargs: Any) -> None:
+        if scenario is not None:
+            if config is not None:
+                raise ValueError("give a config or a scenario (with overrides), not both")
+            config = HazardSearchConfig.from_scenario(scenario)
         if config is None:
             config = HazardSearchConfig()
         elif isinstance(config, dict):
@@ -136,10 +142,10 @@ class HazardSearchParallelEnv(ParallelEnv):
         self._action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.state_space = spaces.Box(
             low=0.0, high=np.float32(config.max_targets + config.n_robots + 1),
-            shape=(3 * n + 1 + n * 2 * int(np.prod(config.hazard_cells)),), dtype=np.float32,
+            shape=(3 * n + 1 + n * 2 * int(np.prod(GLOBAL_SHAPE)),), dtype=np.float32,
         )
-        self._global_grid = PixelGrid((0.0, 0.0), tuple(config.hazard_cell_size),
-                                      tuple(config.hazard_cells))
+        self._global_grid = PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
+                                                   config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
         self._np_random, _ = seeding.np_random(None)
         self._fig = None
         self._viewer = None
@@ -158,8 +164,18 @@ class HazardSearchParallelEnv(ParallelEnv):
         """The base station's belief (the same object as :attr:`base_estimator`)."""
         return self.base_estimator
 
-    def _new_belief(self, memo: ModelMemo) -> Belief:
+    def _new_belief(self, memo: ModelMemo | RowMemo) -> Belief:
+        if self.config.belief == "factored":
+            return FactoredBelief(self.config, memo)
         return ExactBelief(self.config, memo)
+
+    def new_belief(self) -> Belief:
+        """A fresh prior belief of this config's kind with its own memo (for evaluation-only
+        beliefs such as the harness's team belief; the env's own beliefs share one memo)."""
+        return self._new_belief(self._new_memo())
+
+    def _new_memo(self) -> ModelMemo | RowMemo:
+        return RowMemo() if self.config.belief == "factored" else ModelMemo()
 
     # ---- spaces ----------------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
@@ -196,7 +212,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.comms = Communication(cfg.n_robots, cfg.comm_radius, drop_prob=cfg.comm_drop_prob,
                                    delay=cfg.comm_delay, rng=self._comm_rng(),
                                    radio_failure_prob=cfg.comm_radio_failure_prob)
-        memo = ModelMemo()  # one for every belief: rows and likelihoods are computed once
+        memo = self._new_memo()  # one for every belief: rows and likelihoods are computed once
         if cfg.shared_belief:
             team = self._new_belief(memo)
             self.base_estimator = team
@@ -206,6 +222,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             self.estimators = [self._new_belief(memo) for _ in range(cfg.n_robots)]
         self.agents = list(self.possible_agents)
         self.t = 0
+        self.last_readings: tuple[Measurement, ...] = ()
         self.birth = np.zeros(cfg.n_robots, dtype=np.int64)
         self.entropy_history: list[list[float]] = [[e.entropy()] for e in self.estimators]
         self.cells_history: list[list[int]] = [[e.n_target_cells] for e in self.estimators]
@@ -265,6 +282,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         f, z = world.sense()
         failed = f.astype(bool)
         meas = world.readings(t, f, z)
+        self.last_readings = tuple(meas)
         # communicate (Alg. 1), incorporate, replace the failed robots
         batches = self._communicate(q, meas, failed)
         stats = self._incorporate(batches, failed)
@@ -298,6 +316,8 @@ class HazardSearchParallelEnv(ParallelEnv):
         when the reward does not use them."""
         if self.config.reward_mode != "mi":
             return np.zeros(self.config.n_robots)
+        if self.config.belief == "factored":  # one vectorized call for the whole team
+            return reading_informations(self.estimators, q)
         return np.array([e.information(q[i]) for i, e in enumerate(self.estimators)])
 
     def _communicate(self, q: np.ndarray, meas: list[Measurement], failed: np.ndarray
@@ -361,6 +381,8 @@ class HazardSearchParallelEnv(ParallelEnv):
         per distinct grid; the rewards and updates that follow look them up instead of
         computing them one robot at a time.
         """
+        if self.config.belief != "exact":  # the factored beliefs' rows are local and memoized
+            return
         self.base_estimator.alpha(q)  # the hazard grid is the same for every belief
         seen = set()
         for e in (*self.estimators, self.base_estimator):
@@ -422,8 +444,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         e = self.estimators[i]
         out = np.zeros(lay.size, dtype=np.float32)
         grid = lay.ego_grid(q)
-        tgt, haz = grid.spread_many([e.target_bounds, e.hazard_bounds],
-                                    [e.target_occupancy(), e.hazard_occupancy()])
+        tgt, haz = e.pixel_maps(grid)
         out[lay["ego_targets"].slice] = tgt
         out[lay["ego_hazards"].slice] = haz
         out[lay["ego_outside"].slice] = grid.centres_outside(cfg.width, cfg.height)

@@ -416,6 +416,13 @@ class ExactBelief:
                     self.hazard_grid.spreader(grid)(self.hazard_occupancy()))
         return self._cached(("coarse", grid), compute)
 
+    def pixel_maps(self, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
+        """Expected targets and hazards per pixel of a passing ``grid`` (the separable overlaps
+        of :meth:`PixelGrid.spread_many`; not cached)."""
+        tgt, haz = grid.spread_many([self.target_bounds, self.hazard_bounds],
+                                    [self.target_occupancy(), self.hazard_occupancy()])
+        return tgt, haz
+
     # ---- copies and pickling ------------------------------------------------------------
     def copy(self) -> ExactBelief:
         """An exact, independent copy (arrays copied, immutable records shared)."""

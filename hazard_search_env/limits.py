@@ -1,8 +1,8 @@
 """Size limits of a configuration: upper bounds per field and the memory a whole env will need.
 
-Two functions, both keyed by the *belief kind* (today only ``"exact"``, the
-:class:`~.estimator.ExactBelief`), so a later belief with other costs (a factored one for large
-worlds is planned) relaxes the bounds in one place:
+Two functions, both keyed by the *belief kind* (``"exact"``, the
+:class:`~.estimator.ExactBelief`, or ``"factored"``, the :class:`~.factored.FactoredBelief`,
+whose costs are linear in cells), so each kind's bounds live in one place:
 
 * :func:`field_limits` -- the upper bound of every size-like config field;
 * :func:`memory_estimate` -- an upper estimate, in bytes, of what an env built from the config
@@ -41,8 +41,8 @@ from math import comb
 __all__ = ["BELIEF_KINDS", "DEFAULT_MEMORY_BUDGET", "field_limits", "memory_estimate",
            "reachable_leaves", "format_bytes"]
 
-#: The belief kinds whose sizes are known here (the env builds ``"exact"`` beliefs).
-BELIEF_KINDS = ("exact",)
+#: The belief kinds whose sizes are known here.
+BELIEF_KINDS = ("exact", "factored")
 #: Default ``memory_budget`` of a config: 4 GiB.
 DEFAULT_MEMORY_BUDGET = 4 * 2**30
 
@@ -62,18 +62,24 @@ def field_limits(belief: str = "exact") -> dict[str, float]:
     """
     if belief not in BELIEF_KINDS:
         raise ValueError(f"belief must be one of {BELIEF_KINDS}, got {belief!r}")
-    return {
-        # world and models (independent of the belief)
-        "width": 1e4, "height": 1e4, "n_robots": 64,
-        "target_min_separation": 1e4, "hazard_base_clearance": 1e4, "start_arc_radius": 1e4,
-        "sensor_sigma": 1e4, "sensor_radius": 1e4, "hazard_sigma": 1e4, "hazard_radius": 1e4,
-        "step_size": 1e4, "epsilon": 1e6, "comm_radius": 1e6,
-        "max_cycles": 10_000_000, "metrics_every": 10_000_000, "comm_delay": 10_000_000,
-        "memory_budget": float(2**50),
-        # the exact RFS: sets enumerated in full (eq. 24)
-        "max_targets": 6, "max_hazards": 4, "root_cells": 64, "hazard_cells": 64,
-        "max_leaves": 96,
-    }
+    if belief == "factored":  # one number per cell: counts and grids are bounded by memory
+        return {**_COMMON, "max_targets": 1000, "max_hazards": 1000, "root_cells": 64,
+                "hazard_cells": 400, "max_leaves": 100_000, "target_grid": 1000}
+    return {**_COMMON,
+            # the exact RFS: sets enumerated in full (eq. 24)
+            "max_targets": 6, "max_hazards": 4, "root_cells": 64, "hazard_cells": 64,
+            "max_leaves": 96}
+
+
+_COMMON = {
+    # world and models (independent of the belief)
+    "width": 1e4, "height": 1e4, "n_robots": 64,
+    "target_min_separation": 1e4, "hazard_base_clearance": 1e4, "start_arc_radius": 1e4,
+    "sensor_sigma": 1e4, "sensor_radius": 1e4, "hazard_sigma": 1e4, "hazard_radius": 1e4,
+    "step_size": 1e4, "epsilon": 1e6, "comm_radius": 1e6,
+    "max_cycles": 10_000_000, "metrics_every": 10_000_000, "comm_delay": 10_000_000,
+    "memory_budget": float(2**50),
+}
 
 
 #: Smallest lengths that keep ``d^2 / sigma^2`` and the lattice counts finite.
@@ -116,6 +122,8 @@ def memory_estimate(config, belief: str = "exact") -> dict[str, int]:
     notes), with ``"total"`` their sum."""
     if belief not in BELIEF_KINDS:
         raise ValueError(f"belief must be one of {BELIEF_KINDS}, got {belief!r}")
+    if belief == "factored":
+        return _factored_estimate(config)
     c = config
     n = c.n_robots
     b = 1 if c.shared_belief else n + 1
@@ -152,6 +160,38 @@ def memory_estimate(config, belief: str = "exact") -> dict[str, int]:
     return parts
 
 
+def _factored_estimate(config) -> dict[str, int]:
+    """:func:`memory_estimate` of the factored belief: per belief two occupancy vectors (and an
+    update's copy), the shared row memo, one step's windows, the rasters and the logs."""
+    c = config
+    n = c.n_robots
+    b = (1 if c.shared_belief else n + 1) + 1  # + the harness's team belief
+    m_t = c.target_grid_shape[0] * c.target_grid_shape[1]
+    hx, hy = c.hazard_cells
+    m_h = hx * hy
+    sx = c.width / c.target_grid_shape[0]
+    sy = c.height / c.target_grid_shape[1]
+    s_t = _lattice(sx, sy, c.sample_spacing)
+    s_h = _lattice(*c.hazard_cell_size, c.sample_spacing)
+    w_t = (math.floor(2 * c.sensor_radius / sx) + 2) * (math.floor(2 * c.sensor_radius / sy) + 2)
+    hsx, hsy = c.hazard_cell_size
+    w_h = (math.floor(2 * c.hazard_radius / hsx) + 2) * (math.floor(2 * c.hazard_radius / hsy)
+                                                        + 2)
+    rows = n + 2  # readings in one batch, as for the exact belief
+    ego = math.ceil(2 * c.sensor_radius - 1e-9)
+    obs = 4 * ego * ego + 2 * 64 + 4
+    parts = {
+        "distributions": 8 * 3 * b * (m_t + m_h),
+        "row_memo": _ROWS * 16 * (w_t + w_h),
+        "step_temporaries": int(8 * rows * (w_t * s_t * 6 + w_h * s_h * 6) + 8 * 3 * (m_t + m_h)),
+        "rasters": int(4 * 2 * n * obs + 8 * b * 2 * 64),
+    }
+    records = n * c.max_cycles
+    parts["episode_logs"] = int(records * (320 + 16 + b * 100) + 8 * n * c.max_cycles * 6)
+    parts["total"] = sum(parts.values())
+    return parts
+
+
 #: The config fields behind each part of :func:`memory_estimate` (for the error message).
 PART_FIELDS = {
     "target_sets": ("max_targets", "max_leaves", "root_cells", "min_leaf_size"),
@@ -163,6 +203,7 @@ PART_FIELDS = {
     "samples": ("sample_spacing", "width", "height", "max_leaves", "hazard_cells", "n_robots"),
     "rasters": ("sensor_radius", "hazard_cells", "max_leaves", "n_robots"),
     "episode_logs": ("max_cycles", "n_robots"),
+    "row_memo": ("sensor_radius", "min_leaf_size", "hazard_radius", "hazard_cells"),
 }
 
 
@@ -183,5 +224,6 @@ def budget_error(config, parts: dict[str, int], budget: float) -> str:
             f"memory_budget={format_bytes(budget)} ({int(budget)} bytes); largest parts: "
             f"{detail}. Lower the fields named with the largest parts (the exact belief's set "
             f"counts grow as C(max_leaves, max_targets) and C(hazard_cells, max_hazards)), or "
-            f"raise memory_budget if the machine has the memory. A factored belief for large "
-            f"worlds is planned.")
+            f"raise memory_budget if the machine has the memory."
+            + (" The factored belief (belief=\"factored\") keeps one number per cell and "
+               "fits large worlds." if config.belief == "exact" else ""))

@@ -16,8 +16,14 @@ import numpy as np
 from .config import HazardSearchConfig
 
 __all__ = [
-    "Channel", "ObservationLayout", "PixelGrid", "Spreader", "spread_over_pixels", "pixel_bounds",
+    "GLOBAL_SHAPE", "Channel", "ObservationLayout", "PixelGrid", "Spreader", "spread_over_pixels",
+    "pixel_bounds",
 ]
+
+
+#: Coarse global pixels of every observation, whatever the world and the grids (8 x 8: the
+#: paper scenario's hazard grid), so one trained policy runs in every scenario.
+GLOBAL_SHAPE = (8, 8)
 
 
 @dataclass(frozen=True)
@@ -42,7 +48,8 @@ class ObservationLayout:
     """The documented layout of every agent's flat float32 observation.
 
     Channels, in order (``P = ceil(2 R / 1 m)`` egocentric pixels per side over ``+-R``, ``R`` the
-    sensor radius; ``G`` = ``hazard_cells`` coarse global pixels):
+    sensor radius; ``G`` = :data:`GLOBAL_SHAPE` = 8 x 8 coarse global pixels over the world,
+    whatever its size):
 
     ========================  ============  ====================================================
     name                      shape         content
@@ -64,7 +71,7 @@ class ObservationLayout:
         self.resolution = float(resolution)
         self.ego_pixels = int(np.ceil(2 * config.sensor_radius / self.resolution - 1e-9))
         self.ego_extent = self.ego_pixels * self.resolution / 2.0
-        self.global_shape = tuple(config.hazard_cells)
+        self.global_shape = GLOBAL_SHAPE
         p = (self.ego_pixels, self.ego_pixels)
         specs = [
             ("ego_targets", p, "expected targets per pixel (own belief)"),

@@ -83,6 +83,9 @@ class ReadOnlyBelief:
     def coarse_maps(self, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
         return self._belief.coarse_maps(grid)
 
+    def pixel_maps(self, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
+        return self._belief.pixel_maps(grid)
+
     def mu(self, q) -> np.ndarray:
         return self._belief.mu(q)
 

@@ -50,12 +50,19 @@ class Measurement:
 
 
 def start_positions(config: HazardSearchConfig, n: int | None = None) -> np.ndarray:
-    """Robots spread on a quarter arc of ``start_arc_radius`` around the base station.
+    """Robots spread on a quarter arc of ``start_arc_radius`` around the base station, or one
+    per cell of a ``k x k`` lattice over the world (``start_layout="lattice"``,
+    ``k = ceil(sqrt(n))``, filled row by row from the lower left).
 
     Identical starts would give identical gradients, so the team starts spread; the arc opens
     towards the world's interior and is clipped to the world.
     """
     n = config.n_robots if n is None else n
+    if config.start_layout == "lattice":
+        k = max(1, int(np.ceil(np.sqrt(n) - 1e-9)))
+        i = np.arange(n)
+        return np.column_stack([(i % k + 0.5) * config.width / k,
+                                (i // k + 0.5) * config.height / k])
     bx, by = config.base_station
     cx, cy = config.width / 2, config.height / 2
     heading = np.arctan2(cy - by, cx - bx)

@@ -62,11 +62,12 @@ def test_results_record_the_decision_time_of_every_policy(tmp_path):
                    str(tmp_path)])
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert list(rows[0])[-1] == "act_seconds"  # new columns go at the end
+    assert list(rows[0])[-2:] == ["act_seconds", "team_final_ospa"]  # new columns at the end
     t = {r["policy"]: float(r["act_seconds"]) for r in rows}
     assert t["mi_gradient"] > t["random"] > 0  # the controller's decisions cost more
     assert all(float(r["act_seconds"]) < float(r["wall_time_s"]) for r in rows)
     assert "decisions (s per episode)" in (tmp_path / "results.md").read_text()
+    assert all(0.0 <= float(r["team_final_ospa"]) <= evaluate.OSPA_C for r in rows)
 
 
 def test_scripts_run_blas_on_one_thread_unless_told_otherwise():

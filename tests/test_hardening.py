@@ -40,7 +40,9 @@ def test_the_budget_is_configurable_and_the_estimate_is_itemized():
     big = HazardSearchConfig(max_targets=6, memory_budget=2**40)  # built, nothing allocated
     assert big.memory_estimate()["target_sets"] > 2**30
     with pytest.raises(ValueError, match="belief must be one of"):
-        limits.memory_estimate(big, "factored")
+        limits.memory_estimate(big, "quantum")
+    with pytest.raises(ValueError, match='belief="factored"'):
+        HazardSearchConfig(max_targets=6)  # the exact belief's message points to the factored
 
 
 def test_the_required_sizes_fit():

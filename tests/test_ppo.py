@@ -194,10 +194,15 @@ def test_train_script_and_evaluate_smoke(tmp_path):
         np.testing.assert_array_equal(a1[a], a2[a])
     while env_.agents:
         obs, *_ = env_.step(policy.act(env_, obs))
-    # a wrong world raises (observation size), a different horizon only warns
+    # the observation does not depend on the world or the grids: another world runs (with a
+    # warning); another sensor radius (the egocentric rasters' size) raises
+    big = HazardSearchParallelEnv(HazardSearchConfig())
+    with pytest.warns(UserWarning, match="width"):
+        acts = policy.act(big, big.reset(seed=0)[0])
+    assert set(acts) == set(big.agents)
     with pytest.raises(ValueError, match="observation size"):
-        big = HazardSearchParallelEnv(HazardSearchConfig())
-        policy.act(big, big.reset(seed=0)[0])
+        odd = HazardSearchParallelEnv(saved.replace(sensor_radius=4.0))
+        policy.act(odd, odd.reset(seed=0)[0])
     other = HazardSearchParallelEnv(saved.replace(max_cycles=7))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

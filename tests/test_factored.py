@@ -1,0 +1,247 @@
+"""The factored belief: its updates against brute-force Bayes, its grids, and the env on it."""
+
+from __future__ import annotations
+
+import itertools
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hazard_search_env  # noqa: F401  (registers the Gymnasium ids)
+from hazard_search_env import SCENARIOS, hazard_search_v0
+from hazard_search_env.belief import Belief
+from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.factored import FactoredBelief, prior_mean
+from hazard_search_env.grids import RegularGrid
+from hazard_search_env.models import cell_average, lattice_samples
+from hazard_search_env.observation import PixelGrid, spread_over_pixels
+from hazard_search_env.world import Measurement
+
+# 4 x 4 target cells of 1.25 m, 4 x 4 hazard cells: small enough to enumerate 2^16 states
+SMALL = dict(width=5.0, height=5.0, min_leaf_size=1.25, hazard_cells=(4, 4), root_cells=(1, 1),
+             max_leaves=16, max_targets=3, max_hazards=2, belief="factored",
+             hazard_base_clearance=1.0, base_station=(0.5, 0.5), sensor_radius=3.0,
+             target_min_separation=1.25)
+
+
+def small_belief(**kw) -> FactoredBelief:
+    return FactoredBelief(HazardSearchConfig(**{**SMALL, **kw}))
+
+
+def _states(m: int) -> np.ndarray:
+    return np.array(list(itertools.product((0, 1), repeat=m)), dtype=bool)  # (2^m, m)
+
+
+def _brute_marginals(prior: np.ndarray, rows: np.ndarray, events: np.ndarray, leak: float
+                     ) -> np.ndarray:
+    """Exact posterior marginals of a product prior after binary readings (eqs. 2-3)."""
+    x = _states(len(prior))
+    w = np.prod(np.where(x, prior, 1.0 - prior), axis=1)
+    for v, e in zip(rows, events, strict=True):
+        quiet = (1.0 - leak) * np.prod(np.where(x, 1.0 - v, 1.0), axis=1)
+        w = w * (1.0 - quiet if e else quiet)
+    w = w / w.sum()
+    return (w[:, None] * x).sum(axis=0)
+
+
+def _meas(i, q, z=0, f=0):
+    return Measurement((i, 0, 1), (float(q[0]), float(q[1])), z, f)
+
+
+def test_the_factored_belief_implements_the_protocol():
+    b = small_belief()
+    assert isinstance(b, Belief)
+    assert b.n_target_cells == 16 and b.target_bounds.shape == (16, 4)
+    np.testing.assert_allclose(b.expected_targets(), prior_mean(3, 16, "cardinality"))
+    np.testing.assert_allclose(b.hazard_occupancy().sum(), 1.0)
+
+
+def test_quiet_readings_are_exact_and_order_free():
+    b = small_belief()
+    prior = b.p.copy()
+    qs = np.array([[1.0, 1.0], [2.5, 3.0], [4.0, 1.5]])
+    batch = [Measurement((i, 0, 1), tuple(q), 0, 0) for i, q in enumerate(qs)]
+    b.incorporate(batch)
+    rows = b.mu(qs)
+    np.testing.assert_allclose(b.p, _brute_marginals(prior, rows, [0, 0, 0], 0.01),
+                               rtol=1e-12, atol=1e-15)
+    c = small_belief()
+    c.incorporate(batch[::-1])
+    np.testing.assert_array_equal(b.p, c.p)  # bit for bit, whatever the arrival order
+
+
+def test_a_detection_keeps_the_exact_marginals():
+    b = small_belief()
+    b.set_occupancy(p=np.linspace(0.02, 0.6, 16))
+    prior = b.p.copy()
+    q = np.array([[2.0, 2.6]])
+    b.incorporate([_meas(0, q[0], z=1)])
+    np.testing.assert_allclose(b.p, _brute_marginals(prior, b.mu(q), [1], 0.01),
+                               rtol=1e-12, atol=1e-15)
+
+
+def test_failures_update_the_hazard_cells_exactly_for_one_reading():
+    b = small_belief()
+    prior = b.r.copy()
+    q = np.array([[1.3, 3.1]])
+    p_before = b.p.copy()
+    b.incorporate([_meas(0, q[0], z=1, f=1)])
+    np.testing.assert_allclose(b.r, _brute_marginals(prior, b.alpha(q), [1], 0.001),
+                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(b.p, p_before)  # a failed robot's reading says nothing
+    prior = b.r.copy()
+    q2 = np.array([[3.7, 0.9]])
+    b.incorporate([Measurement((1, 0, 2), tuple(q2[0]), 0, 0)])  # survived: a quiet reading
+    np.testing.assert_allclose(b.r, _brute_marginals(prior, b.alpha(q2), [0], 0.001),
+                               rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_batch_is_exact_and_order_free_and_batching_is_bounded(seed):
+    """Up to EVENT_GROUP events, one batch gives the exact marginals of its posterior, whatever
+    the arrival order; the same readings one per batch are projected after each (a bounded
+    error, large here: every 3 m footprint covers most of the 5 m world)."""
+    rng = np.random.default_rng(seed)
+    qs = rng.uniform(0.5, 4.5, (6, 2))
+    zs = [int(z) for z in rng.integers(0, 2, 6)]
+    batch = [Measurement((i, 0, 1), tuple(q), z, 0) for i, (q, z) in enumerate(zip(qs, zs,
+                                                                                   strict=True))]
+    one = small_belief()
+    prior = one.p.copy()
+    one.incorporate(batch)
+    exact = _brute_marginals(prior, one.mu(qs), zs, 0.01)
+    np.testing.assert_allclose(one.p, exact, rtol=1e-9, atol=1e-12)
+    shuffled = small_belief()
+    shuffled.incorporate([batch[i] for i in rng.permutation(len(batch))])
+    np.testing.assert_array_equal(one.p, shuffled.p)
+    split = small_belief()
+    for m in batch:
+        split.incorporate([m])
+    assert np.max(np.abs(split.p - exact)) < 0.25
+    # more events than one group: still order-free
+    many = [Measurement((i, 0, 1), tuple(q), 1, 0) for i, q in
+            enumerate(rng.uniform(0.5, 4.5, (9, 2)))]
+    a, b = small_belief(), small_belief()
+    a.incorporate(many)
+    b.incorporate(many[::-1])
+    np.testing.assert_array_equal(a.p, b.p)
+
+
+def test_duplicates_copies_and_pickles():
+    b = small_belief()
+    m = _meas(0, (2.0, 2.0), z=1)
+    v0 = b.version
+    b.incorporate([m])
+    assert b.version != v0
+    p = b.p.copy()
+    assert b.incorporate([m, m]).n_new == 0
+    np.testing.assert_array_equal(b.p, p)
+    c = b.copy()
+    assert c.version == b.version
+    c.incorporate([_meas(1, (4.0, 4.0))])
+    np.testing.assert_array_equal(b.p, p)
+    d = pickle.loads(pickle.dumps(b))
+    np.testing.assert_array_equal(d.p, b.p)
+    assert d.log == b.log
+    with pytest.raises(ValueError, match="read-only"):
+        b.p[0] = 1.0
+
+
+def test_local_rows_equal_the_dense_cell_average():
+    cfg = HazardSearchConfig(**SMALL)
+    grid = RegularGrid.with_side(cfg.width, cfg.height, cfg.min_leaf_size, cfg.sample_spacing)
+    samples = lattice_samples(grid.bounds, cfg.sample_spacing)
+    q = np.array([[0.0, 0.0], [2.4, 3.3], [5.0, 1.0], [-1.0, 6.0]])
+    rows = grid.local_average(cfg.sensor_model, q, gradient=True)
+    dense = cell_average(cfg.sensor_model, q, samples)
+    np.testing.assert_allclose(rows.dense(grid.n_cells), dense, rtol=1e-12, atol=1e-15)
+    # gradients: against central differences of the dense average
+    h = 1e-6
+    for axis in (0, 1):
+        dq = np.zeros_like(q)
+        dq[:, axis] = h
+        fd = (cell_average(cfg.sensor_model, q + dq, samples)
+              - cell_average(cfg.sensor_model, q - dq, samples)) / (2 * h)
+        inside = np.abs(fd) < 10  # the jump at the cut-off radius has no derivative
+        got = rows.dense_gradients(grid.n_cells)[..., axis]
+        np.testing.assert_allclose(got[inside], fd[inside], atol=1e-6)
+
+
+def test_pixel_maps_spread_the_occupancy_like_the_general_raster():
+    b = small_belief()
+    b.set_occupancy(p=np.linspace(0.0, 0.9, 16))
+    for grid in (PixelGrid((-1.3, 0.4), (1.0, 1.0), (4, 5)), PixelGrid((0, 0), (0.625, 0.625),
+                                                                     (8, 8))):
+        tgt, haz = b.pixel_maps(grid)
+        np.testing.assert_allclose(tgt, spread_over_pixels(b.target_bounds, b.p, grid.bounds()),
+                                   atol=1e-12)
+        np.testing.assert_allclose(haz, spread_over_pixels(b.hazard_bounds, b.r, grid.bounds()),
+                                   atol=1e-12)
+    whole = PixelGrid((0, 0), (2.5, 2.5), (2, 2))
+    np.testing.assert_allclose(b.coarse_maps(whole)[0].sum(), b.expected_targets())
+
+
+def test_the_estimate_finds_peaks_of_half_a_target():
+    b = small_belief()
+    p = np.full(16, 0.01)
+    p[5] = 0.7  # cell (1, 1): centre (1.875, 1.875)
+    p[15] = 0.3  # cell (3, 3): 0.3 alone is not half a target
+    b.set_occupancy(p=p)
+    est = b.map_positions()
+    assert est.shape == (1, 2)
+    assert np.linalg.norm(est[0] - [1.875, 1.875]) < 0.3
+
+
+def test_config_fields_of_the_factored_belief():
+    with pytest.raises(ValueError, match="belief must be one of"):
+        HazardSearchConfig(belief="particles")
+    big = HazardSearchConfig(belief="factored", max_targets=50, n_targets=50, width=200.0,
+                             height=200.0, hazard_cells=(160, 160), n_robots=64)
+    assert big.memory_estimate()["total"] < 3 * 2**30
+    with pytest.raises(ValueError, match="target cells along x"):
+        HazardSearchConfig(belief="factored", width=5000.0, min_leaf_size=1.0)
+    with pytest.raises(ValueError, match="scenario must be one of"):
+        HazardSearchConfig.from_scenario("huge")
+    large = HazardSearchConfig.from_scenario("large", n_robots=40)
+    assert large.belief == "factored" and large.n_robots == 40 and large.width >= 100
+    assert set(SCENARIOS) >= {"paper", "large"}
+    assert HazardSearchConfig.from_scenario("paper") == HazardSearchConfig()
+
+
+def test_the_large_scenario_starts_as_many_cliques():
+    env = hazard_search_v0.parallel_env(scenario="large")
+    env.reset(seed=0)
+    q = env.world.positions
+    d = np.linalg.norm(q[:, None] - q[None], axis=-1) + np.eye(len(q)) * 1e9
+    assert d.min() > 2 * env.config.sensor_radius + 1.0  # no two footprints overlap
+    with pytest.raises(ValueError, match="not both"):
+        hazard_search_v0.parallel_env(config=HazardSearchConfig(), scenario="large")
+
+
+def test_the_observation_does_not_depend_on_the_world_or_the_grids():
+    paper = hazard_search_v0.parallel_env()
+    large = hazard_search_v0.parallel_env(scenario="large")
+    a = paper.observation_space("robot_0").shape
+    assert a == large.observation_space("robot_0").shape
+    assert paper.observation_layout.channels.keys() == large.observation_layout.channels.keys()
+    env = gym.make("HazardSearch-v0", scenario="large")
+    assert env.observation_space.shape == a
+    env.close()
+
+
+def test_env_episodes_on_the_factored_belief_are_deterministic():
+    def run(seed):
+        env = hazard_search_v0.parallel_env(**{**SMALL, "n_robots": 3, "max_cycles": 30})
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        out = []
+        while env.agents:
+            obs, rew, *_ , infos = env.step({a: rng.uniform(-1, 1, 2) for a in env.agents})
+            out.append((np.stack(list(obs.values())).tobytes(),
+                        np.array(list(rew.values())).tobytes(),
+                        infos["robot_0"]["map_targets"].tobytes()))
+        return out
+
+    assert run(4) == run(4)
