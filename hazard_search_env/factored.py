@@ -417,12 +417,12 @@ def _binary_update(prob: np.ndarray, rows: LocalRows, events: np.ndarray, leak: 
     quiet = ~events
     if quiet.any():
         # the product over the no-event readings of (1 - v) per cell: exact, order-free
-        logb = np.zeros(len(out))
         qc, qv = cells[quiet], v[quiet]
-        ok = qc >= 0
-        np.add.at(logb, qc[ok], np.log1p(-qv[ok]))
-        touched = np.flatnonzero(logb != 0.0)
-        b = np.exp(logb[touched])
+        ok = (qc >= 0) & (qv > 0.0)
+        touched, inverse = np.unique(qc[ok], return_inverse=True)
+        logb = np.zeros(len(touched))
+        np.add.at(logb, inverse, np.log1p(-qv[ok]))
+        b = np.exp(logb)
         pj = out[touched]
         out[touched] = pj * b / (1.0 - pj + pj * b)
         changed.append(touched)

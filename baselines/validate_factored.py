@@ -1,0 +1,124 @@
+"""The factored belief against the exact filter on the paper's world, on the same readings.
+
+For each seed, an episode of the paper scenario runs with the exact belief and a policy
+(``--policy``, default ``random``); every step's readings (all robots', as a team belief would
+get them) go to an exact belief and to a factored belief of the same config.  After every step
+the two are compared on what they share:
+
+* hazard marginals ``P(k in H)`` on the common 8 x 8 hazard grid (max and mean absolute
+  difference);
+* target maps: expected targets per cell of the 8 x 8 observation grid (max absolute
+  difference) and ``E|X|``;
+* the information ``I[X; z]`` of a reading at every robot's position (eq. 6, failures
+  marginalized), relative difference where the exact value is above 1e-3 nats;
+* the final OSPA of each belief's estimate.
+
+Prints a table (means over seeds of the per-episode mean / final values) and writes it to
+``--out``.  Seeds 9000-9999 are reserved for acceptance runs and refused.
+
+Run: ``python -m baselines.validate_factored --seeds 20``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.estimator import ExactBelief
+from hazard_search_env.factored import FactoredBelief
+from hazard_search_env.metrics import ospa_and_gospa
+from hazard_search_env.observation import GLOBAL_SHAPE, PixelGrid
+
+from .common import check_policy_spec, make_policy
+
+RESERVED = range(9000, 10000)
+
+
+def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
+    """One episode's comparison (see the module docstring)."""
+    env = HazardSearchParallelEnv(config)
+    obs, _ = env.reset(seed=seed)
+    policy = make_policy(spec)
+    policy.reset(seed)
+    exact = ExactBelief(config)
+    fact = FactoredBelief(config.replace(belief="factored"))
+    grid = PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
+                                  config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
+    haz_max, haz_mean, map_max, card, mi_rel, mi_abs = [], [], [], [], [], []
+    while env.agents:
+        acts = policy.act({a: env.view(a) for a in obs}, obs)
+        obs, *_ = env.step(acts)
+        exact.incorporate(env.last_readings)
+        fact.incorporate(env.last_readings)
+        dh = np.abs(exact.hazard_occupancy() - fact.hazard_occupancy())
+        haz_max.append(dh.max())
+        haz_mean.append(dh.mean())
+        map_max.append(np.abs(exact.coarse_maps(grid)[0] - fact.coarse_maps(grid)[0]).max())
+        card.append(fact.expected_targets() - exact.expected_targets())
+        q_next = env.world.positions
+        for q in q_next:
+            ie, i_f = exact.information(q), fact.information(q)
+            mi_abs.append(abs(i_f - ie))
+            if ie > 1e-3:
+                mi_rel.append(abs(i_f - ie) / ie)
+    truth = env.world.targets
+    return {
+        "seed": seed,
+        "hazard_max": float(np.mean(haz_max)), "hazard_mean": float(np.mean(haz_mean)),
+        "map_max": float(np.mean(map_max)), "card_diff": float(np.mean(card)),
+        "mi_rel": float(np.median(mi_rel)) if mi_rel else float("nan"),
+        "mi_abs": float(np.mean(mi_abs)),
+        "ospa_exact": float(ospa_and_gospa(exact.map_positions(), truth)[0]),
+        "ospa_factored": float(ospa_and_gospa(fact.map_positions(), truth)[0]),
+    }
+
+
+COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
+           ("hazard_mean", "mean difference of P(k in H)"),
+           ("map_max", "largest difference of targets per 2.5 m pixel"),
+           ("card_diff", "E[#X] factored minus exact"),
+           ("mi_rel", "median relative difference of I[X; z]"),
+           ("mi_abs", "mean difference of I[X; z] (nats)"),
+           ("ospa_exact", "final OSPA exact (m)"), ("ospa_factored", "final OSPA factored (m)"))
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| quantity (per-step mean, over seeds) | mean | max over seeds |", "|---|---|---|"]
+    for key, name in COLUMNS:
+        v = np.array([r[key] for r in rows], dtype=float)
+        lines.append(f"| {name} | {np.nanmean(v):.4g} | {np.nanmax(v):.4g} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> str:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--policy", default="random", help="policy spec driving the episodes")
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--seed-offset", type=int, default=0)
+    p.add_argument("--steps", type=int, default=None, help="episode length (max_cycles)")
+    p.add_argument("--out", default="out/validate_factored")
+    args = p.parse_args(argv)
+    check_policy_spec(args.policy)
+    seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
+    if any(s in RESERVED for s in seeds):
+        raise ValueError("seeds 9000-9999 are reserved for acceptance runs")
+    config = HazardSearchConfig()
+    if args.steps is not None:
+        config = config.replace(max_cycles=args.steps)
+    rows = [compare_episode(config, args.policy, s) for s in seeds]
+    text = (f"Factored vs exact belief on the same readings: paper scenario, policy "
+            f"{args.policy}, seeds {seeds[0]}..{seeds[-1]}, {config.max_cycles} steps\n\n"
+            + table(rows))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "validation.md").write_text(text + "\n")
+    print(text)
+    return text
+
+
+if __name__ == "__main__":
+    main()
