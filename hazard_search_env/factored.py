@@ -88,7 +88,7 @@ class RowMemo:
     """Local model rows shared by beliefs on the same grid, keyed by ``(grid, model, q)``.
 
     The env gives all its factored beliefs one memo, so the rows of a reading that reaches
-    several robots (through Alg. 1) are computed once.  Bounded (least recently used).
+    several robots (through Alg. 1) are computed once.  Bounded (oldest rows dropped first).
     """
 
     def __init__(self, max_rows: int = 4096) -> None:
@@ -97,20 +97,28 @@ class RowMemo:
 
     def rows(self, grid: RegularGrid, model: TruncatedGaussian, q: np.ndarray,
              gradient: bool = False) -> LocalRows:
-        """:meth:`RegularGrid.local_average` of ``model`` at the points ``q (n, 2)``."""
+        """:meth:`RegularGrid.local_average` of ``model`` at the points ``q (n, 2)``; each
+        point's row is remembered on its own (a reading's position recurs at every belief that
+        hears it)."""
         q = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 2)
         if gradient:  # the controller's rows: rarely shared, not remembered
             return grid.local_average(model, q, gradient=True)
-        key = (grid.key, model, q.tobytes())
-        hit = self._rows.get(key)
-        if hit is not None:
-            self._rows.move_to_end(key)
-            return hit
-        rows = grid.local_average(model, q)
-        self._rows[key] = rows
-        if len(self._rows) > self.max_rows:
-            self._rows.popitem(last=False)
-        return rows
+        base = (grid.key, model)
+        keys = [(base, row.tobytes()) for row in q]
+        found = [self._rows.get(k) for k in keys]
+        missing = [i for i, f in enumerate(found) if f is None]
+        if missing:
+            fresh = grid.local_average(model, q[missing])
+            for j, i in enumerate(missing):
+                found[i] = (fresh.cells[j], fresh.values[j])
+                self._rows[keys[i]] = found[i]
+            while len(self._rows) > self.max_rows:
+                self._rows.popitem(last=False)
+        if len(q) == 1:
+            c, v = found[0]
+            return LocalRows(c[None], v[None], None)
+        return LocalRows(np.stack([f[0] for f in found]), np.stack([f[1] for f in found]),
+                         None)
 
     def __getstate__(self) -> dict:
         return {"max_rows": self.max_rows, "_rows": OrderedDict()}
@@ -301,31 +309,35 @@ class FactoredBelief:
     def _peaks(self) -> np.ndarray:
         c = self.config
         nx, ny = self.target_grid.shape
-        occ = self._p.reshape(nx, ny)
-        pad = np.pad(occ, 1)
-        mass = sum(pad[1 + dx:1 + dx + nx, 1 + dy:1 + dy + ny]
-                   for dx in (-1, 0, 1) for dy in (-1, 0, 1))
-        neigh = np.max([pad[1 + dx:1 + dx + nx, 1 + dy:1 + dy + ny]
-                        for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy], axis=0)
-        cand = np.flatnonzero(((mass >= 0.5) & (occ >= neigh)).ravel())
+        # a window of 9 cells holding half a target has a cell of at least 1/18: only those
+        # (few) cells can be peaks, so only their windows are looked at
+        cand = np.flatnonzero(self._p >= 0.5 / 9)
         if cand.size == 0:
             return _frozen(np.zeros((0, 2)))
-        order = cand[np.lexsort((cand, -mass.ravel()[cand]))]
-        centers = self.target_grid.centers
-        cx = centers[:, 0].reshape(nx, ny)
-        cy = centers[:, 1].reshape(nx, ny)
-        padx, pady = np.pad(cx, 1), np.pad(cy, 1)
+        pad = np.pad(self._p.reshape(nx, ny), 1)
+        ix, iy = np.divmod(cand, ny)
+        offs = np.array([-1, 0, 1])
+        wx = ix[:, None, None] + 1 + offs[None, :, None]  # (k, 3, 1) rows of each window
+        wy = iy[:, None, None] + 1 + offs[None, None, :]
+        win = pad[wx, wy]  # (k, 3, 3), the centre at [1, 1]
+        mass = win.sum(axis=(1, 2))
+        peak = (mass >= 0.5) & (win[:, 1, 1] >= win.reshape(len(cand), 9).max(axis=1))
+        if not peak.any():
+            return _frozen(np.zeros((0, 2)))
+        sx, sy = self.target_grid.cell_size
+        wxs = (ix[:, None] + offs[None, :] + 0.5) * sx  # window cell centres (k, 3)
+        wys = (iy[:, None] + offs[None, :] + 0.5) * sy
+        pos = np.column_stack([(win.sum(axis=2) * wxs).sum(axis=1),
+                               (win.sum(axis=1) * wys).sum(axis=1)]) / mass[:, None]
+        idx = np.flatnonzero(peak)
+        order = idx[np.lexsort((cand[idx], -mass[idx]))]  # most massive first, then label
         chosen: list[np.ndarray] = []
         sep2 = c.target_min_separation ** 2
-        for label in order:
+        for k in order:
             if len(chosen) >= c.max_targets:
                 break
-            ix, iy = divmod(int(label), ny)
-            w = pad[ix:ix + 3, iy:iy + 3]
-            pos = np.array([(w * padx[ix:ix + 3, iy:iy + 3]).sum(),
-                            (w * pady[ix:ix + 3, iy:iy + 3]).sum()]) / w.sum()
-            if all(((pos - o) ** 2).sum() >= sep2 for o in chosen):
-                chosen.append(pos)
+            if all(((pos[k] - o) ** 2).sum() >= sep2 for o in chosen):
+                chosen.append(pos[k])
         return _frozen(np.array(chosen).reshape(-1, 2))
 
     def coarse_maps(self, grid: PixelGrid) -> tuple[np.ndarray, np.ndarray]:
@@ -503,16 +515,27 @@ def _union(rows: LocalRows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _spread_regular(cells: RegularGrid, occ: np.ndarray, grid: PixelGrid) -> np.ndarray:
     """Expected count per pixel of ``grid`` from occupancies on a regular grid (uniform over
     each cell), through the column and row overlaps of the cells the grid covers."""
-    gx0, gx1, gy0, gy1 = grid.edges
-    sx, sy = cells.cell_size
+    key = (cells.key, grid)
+    hit = _OVERLAPS.get(key)
+    if hit is None:
+        gx0, gx1, gy0, gy1 = grid.edges
+        sx, sy = cells.cell_size
+        nx, ny = cells.shape
+        hit = (_axis_overlaps(gx0, gx1, sx, nx), _axis_overlaps(gy0, gy1, sy, ny))
+        if grid.origin == (0.0, 0.0):  # a grid over the world (the observation's global one)
+            if len(_OVERLAPS) > 64:
+                _OVERLAPS.clear()
+            _OVERLAPS[key] = hit
+    ax, ay = hit
     nx, ny = cells.shape
-    ax = _axis_overlaps(gx0, gx1, sx, nx)
-    ay = _axis_overlaps(gy0, gy1, sy, ny)
     if ax is None or ay is None:
         return np.zeros(grid.shape[0] * grid.shape[1])
     (i0, ox), (j0, oy) = ax, ay
     w = occ.reshape(nx, ny)[i0:i0 + ox.shape[1], j0:j0 + oy.shape[1]] / cells.area
     return (ox @ w @ oy.T).ravel()
+
+
+_OVERLAPS: dict = {}  # overlaps of grids over the whole world, which stay
 
 
 def _axis_overlaps(e0: np.ndarray, e1: np.ndarray, side: float, n: int):
