@@ -205,8 +205,9 @@ def _cond_entropy(p, lg, w, c, grad=False):
     q0 = 1.0 - w
     kappa = w * c
     small = q0 < _Q0_FLOOR
+    dead = kappa <= 0.0  # the robot never works (or always reads 0): H = 0
     q0s = np.where(small, 1.0, q0)
-    lam = np.where(small, 1.0, kappa / q0s)
+    lam = np.where(small | dead, 1.0, kappa / q0s)
     L = np.log(lam)
     mb_sv, mb_w, P = _mb_rule(float(np.max(np.where(small, 0.0, L))))
     mb_s = -mb_sv  # exponents of a
@@ -244,7 +245,7 @@ def _cond_entropy(p, lg, w, c, grad=False):
     h_fail = -(q0 + kappa * e1) * logq0 - q0 * B
     kl = np.where(kappa > 0, kappa * np.log(np.where(kappa > 0, kappa, 1.0)), 0.0)
     h_lim = -kl * e1 - kappa * ealog + kappa * e1  # q0 -> 0 limit of -E[P0 log P0] + kappa E1
-    H = H + np.where(small, h_lim, h_fail)
+    H = np.where(dead, 0.0, H + np.where(small, h_lim, h_fail))
     if not grad:
         return H
 
@@ -272,7 +273,8 @@ def _cond_entropy(p, lg, w, c, grad=False):
     # h_fail = -(q0 + kappa e1) log q0 - q0 B
     dfail_w = (-(-1.0 + c * e1) * logq0 + (q0 + kappa * e1) / q0s + B - q0 * dB_dL * dL)
     dlim_w = -c * np.log(np.where(kappa > 0, kappa, 1.0)) * e1 - c * ealog
-    dH_w = dH_w + np.where(small, dlim_w, dfail_w)
+    dH_w = np.where(dead, 0.0, dH_w + np.where(small, dlim_w, dfail_w))
+    dH_mu = np.where(dead[:, None], 0.0, dH_mu)
     return H, dH_mu, dH_w
 
 

@@ -63,8 +63,9 @@ def _problem(rng, n, m, k, shared, hard=True):
         else:
             owner = rng.integers(0, n, k)
             alpha[owner, np.arange(k)] = rng.uniform(0.05, 0.9, k)
-    dmu = rng.normal(size=(n, m, 2))
-    dalpha = rng.normal(size=(n, k, 2))
+    # derivatives vanish outside the footprints (mi.py drops those columns)
+    dmu = rng.normal(size=(n, m, 2)) * (mu > 0)[..., None]
+    dalpha = rng.normal(size=(n, k, 2)) * (alpha > 0)[..., None]
     return p, r, mu, alpha, dmu, dalpha
 
 
@@ -78,3 +79,159 @@ def test_clique_information_matches_brute_force_unshared(n, seed):
     ref = brute(p, r, mu, alpha)
     got = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
     assert got == pytest.approx(ref, rel=1e-9, abs=1e-13)
+
+
+def _max_rel(got, ref, floor):
+    return float(np.max(np.abs(got - ref) / np.maximum(np.abs(ref), floor)))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_clique_gradient_matches_brute_force(n):
+    rng = np.random.default_rng(7 + n)
+    m, k = (9, 3) if n <= 2 else (7, 3)
+    p, r, mu, alpha, dmu, dalpha = _problem(rng, n, m, k, shared=False)
+    v_ref, g_ref = brute(p, r, mu, alpha, dmu, dalpha)
+    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    assert v == pytest.approx(v_ref, rel=1e-9)
+    assert _max_rel(g, g_ref, 1e-3) < 1e-8
+
+
+def test_clique_gradient_matches_finite_differences():
+    rng = np.random.default_rng(11)
+    n, m, k = 3, 30, 6
+    p, r, mu, alpha, dmu, dalpha = _problem(rng, n, m, k, shared=False)
+    mu = np.clip(mu, 0.01, 0.9)
+    _, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    eps = 1e-6
+    for i in range(n):
+        for d in range(2):
+            mp, mm = mu.copy(), mu.copy()
+            ap, am = alpha.copy(), alpha.copy()
+            mp[i] += eps * dmu[i, :, d]
+            mm[i] -= eps * dmu[i, :, d]
+            ap[i] += eps * dalpha[i, :, d] * (alpha[i] > 0)
+            am[i] -= eps * dalpha[i, :, d] * (alpha[i] > 0)
+            dal = dalpha.copy()
+            dal[i, :, d] *= alpha[i] > 0
+            _, g2 = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dal, p_fp=PFP,
+                                                       p_f=PF)
+            fd = (fm.clique_information(p, r, mp, ap, p_fp=PFP, p_f=PF)
+                  - fm.clique_information(p, r, mm, am, p_fp=PFP, p_f=PF)) / (2 * eps)
+            assert fd == pytest.approx(g2[i, d], rel=1e-6, abs=1e-9)
+    assert np.all(np.isfinite(g))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_reading_information_matches_brute_force(seed):
+    rng = np.random.default_rng(200 + seed)
+    n, m, k = 3, 10, 3
+    rows = [_problem(rng, 1, m, k, shared=False, hard=seed % 2 == 0) for _ in range(n)]
+    p = np.stack([x[0] for x in rows])
+    r = np.stack([x[1] for x in rows])
+    mu = np.concatenate([x[2] for x in rows])
+    alpha = np.concatenate([x[3] for x in rows])
+    dmu = np.concatenate([x[4] for x in rows])
+    dalpha = np.concatenate([x[5] for x in rows])
+    got = fm.reading_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    v, g = fm.reading_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    np.testing.assert_allclose(v, got, rtol=1e-12)
+    for i in range(n):
+        ref, gref = brute(p[i], r[i], mu[i:i + 1], alpha[i:i + 1], dmu[i:i + 1],
+                          dalpha[i:i + 1])
+        assert got[i] == pytest.approx(ref, rel=1e-9, abs=1e-14)
+        assert _max_rel(g[i], gref[0], 1e-3) < 1e-8
+        # the clique function of one robot is the same quantity
+        assert fm.clique_information(p[i], r[i], mu[i:i + 1], alpha[i:i + 1], p_fp=PFP,
+                                     p_f=PF) == pytest.approx(ref, rel=1e-9, abs=1e-14)
+
+
+def test_reading_information_rows_are_independent_and_padding_is_inert():
+    rng = np.random.default_rng(5)
+    n, m, k = 5, 40, 5
+    p = np.where(rng.random((n, m)) < 0.9, 0.003, rng.uniform(0.3, 0.9, (n, m)))
+    r = rng.uniform(0, 0.5, (n, k))
+    mu = rng.uniform(0, 0.95, (n, m))
+    alpha = rng.uniform(0, 0.9, (n, k))
+    full = fm.reading_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    for i in range(n):
+        one = fm.reading_information(p[i:i + 1], r[i:i + 1], mu[i:i + 1], alpha[i:i + 1],
+                                     p_fp=PFP, p_f=PF)
+        assert one[0] == pytest.approx(full[i], rel=1e-13)
+    # pad with mu = 0 / alpha = 0 columns carrying arbitrary probabilities
+    pp = np.concatenate([p, rng.random((n, 17))], axis=1)
+    mp = np.concatenate([mu, np.zeros((n, 17))], axis=1)
+    rp = np.concatenate([r, rng.random((n, 3))], axis=1)
+    ap = np.concatenate([alpha, np.zeros((n, 3))], axis=1)
+    padded = fm.reading_information(pp, rp, mp, ap, p_fp=PFP, p_f=PF)
+    np.testing.assert_allclose(padded, full, rtol=1e-13)
+    dmu = rng.normal(size=(n, m + 17, 2)) * (mp > 0)[..., None]
+    dal = rng.normal(size=(n, k + 3, 2)) * (ap > 0)[..., None]
+    _, g1 = fm.reading_information_and_gradient(pp, rp, mp, ap, dmu, dal, p_fp=PFP, p_f=PF)
+    _, g0 = fm.reading_information_and_gradient(p, r, mu, alpha, dmu[:, :m], dal[:, :k],
+                                                p_fp=PFP, p_f=PF)
+    np.testing.assert_allclose(g1, g0, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("shared", [False, True])
+def test_pair_correlation_matches_brute_force(seed, shared):
+    rng = np.random.default_rng(300 + seed)
+    p, r, mu, alpha, dmu, dalpha = _problem(rng, 2, 9, 3, shared=shared)
+    v_ref, g_ref = brute(p, r, mu, alpha, dmu, dalpha, objective="tc")
+    v, g = fm.pair_correlation_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    assert v == pytest.approx(v_ref, rel=1e-10, abs=1e-15)
+    assert _max_rel(g, g_ref, 1e-4) < 1e-9
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_shared_hazards_bracket(n):
+    rng = np.random.default_rng(400 + n)
+    p, r, mu, alpha, _, _ = _problem(rng, n, 7, 3, shared=True)
+    assert fm.shared_hazard_robots(alpha)
+    ref = brute(p, r, mu, alpha)
+    low = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    tcw = fm.hazard_correlation_bound(r, alpha, p_f=PF)
+    assert low <= ref + 1e-12
+    assert ref <= low + tcw + 1e-12
+
+
+def test_edge_values_are_finite():
+    # mu = 1, p = 0 / 1, p_f = 0 without hazards (q0 = 0), all-zero rows
+    p = np.array([[0.0, 1.0, 0.5], [0.3, 0.3, 0.3]])
+    mu = np.array([[1.0, 0.5, 0.0], [0.0, 0.0, 0.0]])
+    r = np.zeros((2, 1))
+    alpha = np.zeros((2, 1))
+    for p_f in (0.0, 1e-14, 0.001, 1.0):
+        v = fm.reading_information(p, r, mu, alpha, p_fp=PFP, p_f=p_f)
+        assert np.all(np.isfinite(v)) and np.all(v >= 0)
+        assert v[1] == 0.0 or v[1] < 1e-13
+        ref = brute(p[0], r[0], mu[:1], alpha[:1], p_f=p_f)
+        assert v[0] == pytest.approx(ref, rel=1e-8, abs=1e-12)
+
+
+def test_validation():
+    p = np.full(3, 0.1)
+    r = np.full(2, 0.1)
+    mu = np.full((2, 3), 0.5)
+    alpha = np.full((2, 2), 0.1)
+    kw = dict(p_fp=PFP, p_f=PF)
+    with pytest.raises(ValueError, match="p must lie"):
+        fm.clique_information(p + 1, r, mu, alpha, **kw)
+    with pytest.raises(ValueError, match="mu must"):
+        fm.clique_information(p, r, mu * np.nan, alpha, **kw)
+    with pytest.raises(ValueError, match="alpha must have one row"):
+        fm.clique_information(p, r, mu, alpha[:1], **kw)
+    with pytest.raises(ValueError, match="p must have shape"):
+        fm.clique_information(p[:2], r, mu, alpha, **kw)
+    with pytest.raises(ValueError, match="p_fp"):
+        fm.clique_information(p, r, mu, alpha, p_fp=2.0, p_f=PF)
+    with pytest.raises(ValueError, match="1 to 6 robots"):
+        fm.clique_information(p, r, np.full((7, 3), 0.5), np.full((7, 2), 0.1), **kw)
+    with pytest.raises(ValueError, match="p must have the shape"):
+        fm.reading_information(np.full((2, 4), 0.1), np.full((2, 2), 0.1), mu, alpha, **kw)
+    with pytest.raises(ValueError, match="dmu must have"):
+        fm.clique_information_and_gradient(p, r, mu, alpha, np.zeros((2, 3)),
+                                           np.zeros((2, 2, 2)), **kw)
+    with pytest.raises(ValueError, match="exactly 2 robots"):
+        fm.pair_correlation_and_gradient(p, r, mu[:1], alpha[:1], np.zeros((1, 3, 2)),
+                                         np.zeros((1, 2, 2)), **kw)
