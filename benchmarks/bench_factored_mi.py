@@ -14,13 +14,14 @@ from hazard_search_env import factored_mi as fm
 PFP, PF = 0.01, 0.001
 
 
-def _best(fn, repeat=5, number=3):
-    fn()
+def _best(fn, *args, repeat=5, number=3):
+    """Best time (ms) of ``fn(*args, p_fp=PFP, p_f=PF)`` over ``repeat`` runs of ``number``."""
+    fn(*args, p_fp=PFP, p_f=PF)
     best = np.inf
     for _ in range(repeat):
         t = time.perf_counter()
         for _ in range(number):
-            fn()
+            fn(*args, p_fp=PFP, p_f=PF)
         best = min(best, (time.perf_counter() - t) / number)
     return best * 1e3
 
@@ -38,9 +39,8 @@ def main() -> None:
             alpha = rng.uniform(0.0, 0.9, (n, k))
             dmu = rng.normal(size=(n, m, 2))
             dal = rng.normal(size=(n, k, 2))
-            t0 = _best(lambda: fm.reading_information(p, r, mu, alpha, p_fp=PFP, p_f=PF))
-            t1 = _best(lambda: fm.reading_information_and_gradient(p, r, mu, alpha, dmu, dal,
-                                                                   p_fp=PFP, p_f=PF))
+            t0 = _best(fm.reading_information, p, r, mu, alpha)
+            t1 = _best(fm.reading_information_and_gradient, p, r, mu, alpha, dmu, dal)
             print(f"{n:>7} {m:>6} {t0:8.2f} {t1:8.2f}")
     print()
     print("clique_information (+ gradient) (ms), unshared hazards, K = 40")
@@ -55,17 +55,16 @@ def main() -> None:
             alpha[rng.integers(0, n, k), np.arange(k)] = rng.uniform(0.0, 0.9, k)
             dmu = rng.normal(size=(n, m, 2))
             dal = rng.normal(size=(n, k, 2))
-            t0 = _best(lambda: fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF))
-            t1 = _best(lambda: fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dal,
-                                                                  p_fp=PFP, p_f=PF))
+            t0 = _best(fm.clique_information, p, r, mu, alpha)
+            t1 = _best(fm.clique_information_and_gradient, p, r, mu, alpha, dmu, dal)
             print(f"{n:>3} {m:>5} {t0:8.2f} {t1:8.2f}")
     print()
     p = np.where(rng.random(300) < 0.95, 0.003, rng.uniform(0.1, 0.9, 300))
     mu = rng.uniform(0.0, 0.95, (2, 300))
     r = rng.uniform(0.0, 0.3, 40)
     alpha = rng.uniform(0.0, 0.9, (2, 40))
-    t = _best(lambda: fm.pair_correlation_and_gradient(p, r, mu, alpha, np.ones((2, 300, 2)),
-                                                        np.ones((2, 40, 2)), p_fp=PFP, p_f=PF))
+    t = _best(fm.pair_correlation_and_gradient, p, r, mu, alpha, np.ones((2, 300, 2)),
+              np.ones((2, 40, 2)))
     print(f"pair_correlation_and_gradient, M = 300, K = 40: {t:.2f} ms")
 
 

@@ -57,9 +57,22 @@ splits the information into
   :func:`hazard_correlation_bound` gives ``TC[W]`` with ``I_fact <= I <= I_fact + TC[W]``.
 
 Measured accuracy (against enumeration of all ``2^M`` target and ``2^K`` hazard configurations
-with :func:`hazard_search_env.mi.mutual_information`, ``M <= 12``, ``K <= 4``, ``n <= 4``,
-unshared hazards, hard regime included) and timings are in ``tests/test_factored_mi.py`` and
-``benchmarks/bench_factored_mi.py``.
+with :func:`hazard_search_env.mi.mutual_information_and_gradient`; ``M <= 12``, ``K <= 4``,
+``n = 1..4``, unshared hazards, 12 random cases each with ``p`` up to 0.99, ``mu`` up to 0.95,
+``alpha`` up to 0.9, ``r`` up to 0.9): relative error of ``I`` at most ``7.5e-12`` (absolute
+``<= 5.5e-13``); gradient error at most ``3.6e-10`` of the largest gradient entry.  The Abel-Plana
+rule alone: ``3e-13`` relative on ``S`` (``M = 60``, 6 stress cases, against 4e5 series terms);
+the alias-corrected Mellin-Barnes rule: ``<= 1e-11`` relative on ``E[phi(lambda a)]`` for
+``lambda`` in ``[0.2, 5e4]`` (``2e-15`` for ``lambda >= 1``).  These rules' errors are measured,
+not bounded a priori (the Gauss-Legendre panels and the step 0.4 were chosen by convergence).
+
+Shared hazards (not solved): on the same stress generator with every ``alpha`` in ``[0, 0.9]``
+the omitted ``TC`` was 0.3 % - 12 % of ``I`` at ``n = 2``, 5 % - 88 % at ``n = 3`` and up to
+100 % at ``n = 4``; ``TC[W]`` brackets it but is loose (up to 14 times ``I``).
+
+Cost: about 126 moment evaluations per robot and cell (8 integer, 30 real, 30 complex
+Gauss-Legendre, 48 complex Mellin-Barnes computed by repeated multiplication), plus
+``2^n`` joint moments for ``H[Z]``; see ``benchmarks/bench_factored_mi.py``.
 
 References
 ----------
@@ -164,6 +177,23 @@ def _moments(p: np.ndarray, lg: np.ndarray, s: np.ndarray, grad: bool = False):
     return e, loo * (p[:, None, :] * dz)
 
 
+def _moments_arith(p: np.ndarray, lg: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """:func:`_moments` for equally spaced exponents ``s_k = s_0 + k d`` (the Mellin-Barnes
+    nodes): ``(1 - mu)^{s_k}`` by repeated multiplication with ``(1 - mu)^d`` instead of a
+    complex exponential per node (relative rounding ``<= k eps``)."""
+    n_s = s.shape[0]
+    if n_s < 2:
+        return _moments(p, lg, s)
+    z = np.exp(s[0] * lg)
+    step = np.exp((s[1] - s[0]) * lg)
+    q = 1.0 - p
+    out = np.empty((p.shape[0], n_s), dtype=np.result_type(s, float))
+    for k in range(n_s):
+        out[:, k] = np.prod(q + p * z, axis=-1)
+        z = z * step
+    return out
+
+
 def _a_log_a(p, lg, grad=False):
     """``E[a log a] = E[a] sum_j p_j (1 - mu_j) log(1 - mu_j) / (1 - p_j mu_j)`` and d/dmu."""
     b = np.exp(lg)  # 1 - mu
@@ -223,7 +253,7 @@ def _cond_entropy(p, lg, w, c, grad=False):
         e_int = _moments(p, lg, kk)
         e_t = _moments(p, lg, t)
         e_y = _moments(p, lg, yc)
-        e_mb = _moments(p, lg, mb_s)
+        e_mb = _moments_arith(p, lg, mb_s)
         ealog = _a_log_a(p, lg)
     e1 = e_int[:, 0]
     S = e_int @ wr_int + e_t @ wr_t + (e_y @ wc_y).real
