@@ -13,7 +13,7 @@ paper's 20 m world with 4 and 8 robots, a 50 m world with 4 robots and 12.5 m ro
 ``--policy`` adds the reference policy's decision time per robot on the ``"large"`` preset
 (``--policy-steps`` steps after reset).
 
-Targets (issue 11): ``large`` with random actions at least 0.5x MPE2 with the same agents;
+Targets: ``large`` with random actions at least 0.5x MPE2 with the same agents;
 agent-steps/s with the preset's robots at least half of that with 4 robots in the same world;
 peak memory at most 3 GB.
 

@@ -357,7 +357,14 @@ class FactoredBelief:
 
     def information_gradient(self, q, method: str, adjacency=None) -> tuple[np.ndarray, float]:
         """Robot 0's MI gradient under ``method`` and ``I[X; z_0]`` (see
-        :func:`~hazard_search_env.cliques.approximate_gradient` for the methods)."""
+        :func:`~hazard_search_env.cliques.approximate_gradient` for the methods).
+
+        The clique's ``I[X; Z_C]`` comes from :mod:`.factored_mi`: exact (to about 1e-11) when
+        no hazard cell can destroy two robots of the clique; when one can, the shared hazard
+        correlates their failures and the gradient is that of ``I_fact = H[Z] -
+        sum_i H[z_i | X]``, which omits ``TC[Z | X] >= 0`` (a lower bound of ``I``; see
+        :func:`.factored_mi.hazard_correlation_bound`).  ``"sn"`` and ``"pw"`` are exact.
+        """
         c = self.config
         q = _points(q)
         t_rows = self.target_rows(q, gradient=True)
@@ -410,12 +417,24 @@ def reading_informations(beliefs: Sequence[FactoredBelief], q: np.ndarray) -> np
         return np.zeros(0)
     b0 = beliefs[0]
     c = b0.config
-    t_rows = b0.target_rows(q)
-    h_rows = b0.hazard_rows(q)
-    p = np.stack([b._p[np.maximum(t_rows.cells[i], 0)] for i, b in enumerate(beliefs)])
-    r = np.stack([b._r[np.maximum(h_rows.cells[i], 0)] for i, b in enumerate(beliefs)])
-    return factored_mi.reading_information(p, r, t_rows.values, h_rows.values,
-                                           p_fp=c.p_fp, p_f=c.p_f)
+    t_cells, t_vals = _compact(b0.target_rows(q))
+    h_cells, h_vals = _compact(b0.hazard_rows(q))
+    p = np.stack([b._p[t_cells[i]] for i, b in enumerate(beliefs)])
+    r = np.stack([b._r[h_cells[i]] for i, b in enumerate(beliefs)])
+    return factored_mi.reading_information(p, r, t_vals, h_vals, p_fp=c.p_fp, p_f=c.p_f)
+
+
+def _compact(rows: LocalRows) -> tuple[np.ndarray, np.ndarray]:
+    """Each row's cells with a nonzero value first, cut to the longest such row: labels
+    ``(n, k)`` (0 where padded) and values ``(n, k)`` (0 where padded, which changes nothing
+    in the information)."""
+    nz = rows.values > 0.0
+    k = max(int(nz.sum(axis=1).max()), 1)
+    order = np.argsort(~nz, axis=1, kind="stable")[:, :k]
+    vals = np.take_along_axis(rows.values, order, axis=1)
+    cells = np.take_along_axis(rows.cells, order, axis=1)
+    keep = np.take_along_axis(nz, order, axis=1)
+    return np.where(keep, cells, 0), np.where(keep, vals, 0.0)
 
 
 # ---- helpers ------------------------------------------------------------------------------
