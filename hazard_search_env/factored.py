@@ -84,6 +84,10 @@ def prior_mean(k_max: int, m: int, kind: str) -> float:
     return float(sum(j * c for j, c in enumerate(counts)) / sum(counts))
 
 
+#: Larger queries (a planner's lattice) bypass the memo instead of flushing it.
+MEMO_BATCH = 256
+
+
 class RowMemo:
     """Local model rows shared by beliefs on the same grid, keyed by ``(grid, model, q)``.
 
@@ -101,8 +105,8 @@ class RowMemo:
         point's row is remembered on its own (a reading's position recurs at every belief that
         hears it)."""
         q = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 2)
-        if gradient:  # the controller's rows: rarely shared, not remembered
-            return grid.local_average(model, q, gradient=True)
+        if gradient or len(q) > MEMO_BATCH:  # the controller's rows, a planner's lattice:
+            return grid.local_average(model, q, gradient=gradient)  # not remembered
         base = (grid.key, model)
         keys = [(base, row.tobytes()) for row in q]
         found = [self._rows.get(k) for k in keys]

@@ -44,20 +44,22 @@ class LocalRows:
 
     def dense(self, n_cells: int) -> np.ndarray:
         """The rows as a dense ``(n, n_cells)`` array."""
-        out = np.zeros((self.cells.shape[0], n_cells))
-        for i, (c, v) in enumerate(zip(self.cells, self.values, strict=True)):
-            ok = c >= 0
-            out[i, c[ok]] = v[ok]
+        n = self.cells.shape[0]
+        out = np.zeros((n, n_cells))
+        ok = self.cells >= 0  # a window lists each cell once
+        rows = np.broadcast_to(np.arange(n)[:, None], self.cells.shape)
+        out[rows[ok], self.cells[ok]] = self.values[ok]
         return out
 
     def dense_gradients(self, n_cells: int) -> np.ndarray:
         """The gradients as a dense ``(n, n_cells, 2)`` array."""
         if self.gradients is None:
             raise ValueError("these rows were computed without gradients")
-        out = np.zeros((self.cells.shape[0], n_cells, 2))
-        for i, (c, g) in enumerate(zip(self.cells, self.gradients, strict=True)):
-            ok = c >= 0
-            out[i, c[ok]] = g[ok]
+        n = self.cells.shape[0]
+        out = np.zeros((n, n_cells, 2))
+        ok = self.cells >= 0
+        rows = np.broadcast_to(np.arange(n)[:, None], self.cells.shape)
+        out[rows[ok], self.cells[ok]] = self.gradients[ok]
         return out
 
 
