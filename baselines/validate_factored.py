@@ -11,6 +11,10 @@ the two are compared on what they share:
   difference) and ``E|X|``;
 * the information ``I[X; z]`` of a reading at every robot's position (eq. 6, failures
   marginalized), relative difference where the exact value is above 1e-3 nats;
+* the joint information ``I[X; z_i, z_j]`` of every pair of robots whose footprints overlap
+  (eq. 18), relative difference likewise;
+* for pairs that share a hazard cell, where :mod:`hazard_search_env.factored_mi` omits
+  ``TC[Z | X]``: the bound ``TC[W]`` on what is omitted, relative to the pair's information;
 * the final OSPA of each belief's estimate.
 
 Prints a table (means over seeds of the per-episode mean / final values) and writes it to
@@ -26,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hazard_search_env import factored_mi, information
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.env import HazardSearchParallelEnv
 from hazard_search_env.estimator import ExactBelief
@@ -49,6 +54,7 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
     grid = PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
                                   config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
     haz_max, haz_mean, map_max, card, mi_rel, mi_abs = [], [], [], [], [], []
+    pair_rel, tc_share = [], []
     while env.agents:
         acts = policy.act({a: env.view(a) for a in obs}, obs)
         obs, *_ = env.step(acts)
@@ -65,6 +71,20 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
             mi_abs.append(abs(i_f - ie))
             if ie > 1e-3:
                 mi_rel.append(abs(i_f - ie) / ie)
+        mu_e, al_e = exact.mu(q_next), exact.alpha(q_next)
+        t, h = exact.targets, exact.hazards
+        for i in range(len(q_next)):
+            for j in range(i + 1, len(q_next)):
+                if not np.any((mu_e[i] > 0) & (mu_e[j] > 0)):
+                    continue
+                pe = information.mutual_information(
+                    t.sets, t.probs, h.sets, h.probs, mu_e[[i, j]], al_e[[i, j]],
+                    p_fp=config.p_fp, p_f=config.p_f)
+                pf, tc = _factored_pair(fact, q_next[[i, j]])
+                if pe > 1e-3:
+                    pair_rel.append(abs(pf - pe) / pe)
+                if tc > 0.0 and pf > 1e-3:
+                    tc_share.append(tc / pf)
     truth = env.world.targets
     return {
         "seed": seed,
@@ -72,9 +92,26 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
         "map_max": float(np.mean(map_max)), "card_diff": float(np.mean(card)),
         "mi_rel": float(np.median(mi_rel)) if mi_rel else float("nan"),
         "mi_abs": float(np.mean(mi_abs)),
+        "pair_rel": float(np.median(pair_rel)) if pair_rel else float("nan"),
+        "tc_share": float(np.median(tc_share)) if tc_share else float("nan"),
+        "tc_pairs": len(tc_share),
         "ospa_exact": float(ospa_and_gospa(exact.map_positions(), truth)[0]),
         "ospa_factored": float(ospa_and_gospa(fact.map_positions(), truth)[0]),
     }
+
+
+def _factored_pair(belief: FactoredBelief, q: np.ndarray) -> tuple[float, float]:
+    """``I_fact`` of two robots at ``q (2, 2)`` under a factored belief and the bound
+    ``TC[W]`` on what it omits."""
+    c = belief.config
+    t_rows, h_rows = belief.target_rows(q), belief.hazard_rows(q)
+    t_lab = np.unique(t_rows.cells[(t_rows.cells >= 0) & (t_rows.values > 0)])
+    h_lab = np.unique(h_rows.cells[(h_rows.cells >= 0) & (h_rows.values > 0)])
+    mu = belief.mu(q)[:, t_lab]
+    alpha = belief.alpha(q)[:, h_lab]
+    p, r = belief.target_occupancy()[t_lab], belief.hazard_occupancy()[h_lab]
+    i_fact = factored_mi.clique_information(p, r, mu, alpha, p_fp=c.p_fp, p_f=c.p_f)
+    return i_fact, factored_mi.hazard_correlation_bound(r, alpha, p_f=c.p_f)
 
 
 COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
@@ -83,6 +120,9 @@ COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
            ("card_diff", "E[#X] factored minus exact"),
            ("mi_rel", "median relative difference of I[X; z]"),
            ("mi_abs", "mean difference of I[X; z] (nats)"),
+           ("pair_rel", "median relative difference of I[X; z_i, z_j] (overlapping pairs)"),
+           ("tc_share", "median TC[W] / I_fact (pairs sharing a hazard cell)"),
+           ("tc_pairs", "pairs sharing a hazard cell (per episode)"),
            ("ospa_exact", "final OSPA exact (m)"), ("ospa_factored", "final OSPA factored (m)"))
 
 
