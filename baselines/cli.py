@@ -27,11 +27,16 @@ COMMANDS: dict[str, tuple[str, str]] = {
                                "(out/approximations/)"),
     "compare-refinement": ("baselines.compare_refinement",
                            "grid-refinement rules and thresholds (out/refinement/)"),
-    "bench": ("benchmarks", "benchmarks: bench env | filters | information (print tables)"),
+    "validate-factored": ("baselines.validate_factored",
+                          "the factored belief against the exact filter on the same readings "
+                          "(out/validate_factored/)"),
+    "bench": ("benchmarks", "benchmarks: bench env | filters | information | scale | "
+                            "factored_mi | limits (print tables)"),
 }
 
 BENCHES = {"env": "benchmarks.bench_env", "filters": "benchmarks.bench_filters",
-           "information": "benchmarks.bench_information"}
+           "information": "benchmarks.bench_information", "scale": "benchmarks.bench_scale",
+           "factored_mi": "benchmarks.bench_factored_mi", "limits": "benchmarks.bench_limits"}
 
 
 def usage() -> str:
@@ -43,8 +48,8 @@ def usage() -> str:
         lines.append(f"  {name:<{width}}  {doc}")
     lines += ["", "each is also `python -m MODULE`:"]
     lines += [f"  {n:<{width}}  python -m {m}" for n, (m, _) in COMMANDS.items() if n != "bench"]
-    lines += [f"  {'bench NAME':<{width}}  python -m benchmarks.bench_NAME (NAME: env, filters, "
-              "information)"]
+    lines += [f"  {'bench NAME':<{width}}  python -m benchmarks.bench_NAME (NAME: "
+              + ", ".join(BENCHES) + ")"]
     return "\n".join(lines)
 
 

@@ -245,3 +245,16 @@ def test_env_episodes_on_the_factored_belief_are_deterministic():
         return out
 
     assert run(4) == run(4)
+
+
+def test_validation_script_compares_the_beliefs_on_the_same_readings(tmp_path):
+    from baselines import validate_factored
+
+    cfg = HazardSearchConfig(n_robots=2, max_cycles=6)
+    row = validate_factored.compare_episode(cfg, "random", seed=1)
+    assert 0.0 <= row["hazard_mean"] <= row["hazard_max"] <= 1.0
+    assert 0.0 <= row["ospa_exact"] <= 10.0 and 0.0 <= row["ospa_factored"] <= 10.0
+    with pytest.raises(ValueError, match="reserved"):
+        validate_factored.main(["--seed-offset", "9000", "--seeds", "1"])
+    text = validate_factored.main(["--seeds", "1", "--steps", "3", "--out", str(tmp_path)])
+    assert (tmp_path / "validation.md").read_text().strip() == text.strip()
