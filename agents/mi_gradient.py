@@ -10,6 +10,15 @@ code as the env's reward.  The action ``g / (|g| + eps)`` makes the env
 move the robot by ``k g / (|g| + eps)``, exactly eq. 23.  Hazard avoidance comes only from the
 model: a failed sensor gives no information, so the gradient points away from likely hazards.
 
+Clique cap (a deviation from Alg. 2).  Before asking the belief for the gradient, a robot keeps
+itself and its ``max_clique_robots - 1`` nearest known robots (nearest first, ties by index) and
+drops the others.  Alg. 2 takes every robot of the footprint-overlap component (FF) or every
+known robot (Full); their MI costs ``2^n`` reading patterns, so a team of 32 or 64 robots
+clustered within ``R_c`` would ask for an intractable clique (the MI code refuses more than 20
+robots).  The dropped robots are the farthest, whose footprints overlap the robot's least, so
+their terms of eqs. 16-22 are the smallest.  The default cap of 8 exceeds the paper's team of 4,
+so there the control is exactly Alg. 2; ``max_clique_robots=None`` disables the cap.
+
 Critical points.  The paper is silent on what a robot does where the gradient vanishes (at the
 start far from any unresolved region, or once its local region is resolved).  Here, when
 ``|g| < grad_tol`` or the information available at the robot's position ``I[X; z_i]`` is below
@@ -81,14 +90,26 @@ class MIGradientPolicy:
         Below this largest leaf entropy (nats) the planner switches to coverage.
     planner_spacing : float
         Lattice spacing of the critical-point planner in metres.
+    max_clique_robots : int or None
+        At most this many robots (the robot itself included) in the clique given to the belief:
+        the robot and its ``max_clique_robots - 1`` nearest known robots (nearest first, ties by
+        index).  A deviation from Alg. 2, which takes the whole component, for teams too large
+        for the ``2^n`` patterns of the clique MI (see the module notes); default 8, above the
+        paper's 4 robots, so the paper scenario is unchanged.  ``None``: no cap.
     """
 
     def __init__(self, method: str | None = None, grad_tol: float = 1e-4, mi_tol: float = 0.01,
                  resume_factor: float = 2.0, distance_weight: float = 0.02,
                  risk_weight: float = 20.0, resolved_entropy: float = 0.05,
-                 planner_spacing: float = 1.0) -> None:
+                 planner_spacing: float = 1.0, max_clique_robots: int | None = 8) -> None:
         if method is not None and method not in information.METHODS:
             raise ValueError(f"method must be one of {information.METHODS}, got {method!r}")
+        if max_clique_robots is not None and (
+                isinstance(max_clique_robots, (bool, np.bool_))
+                or not isinstance(max_clique_robots, (int, np.integer)) or max_clique_robots < 1):
+            raise ValueError("max_clique_robots must be an integer >= 1 or None, "
+                             f"got {max_clique_robots!r}")
+        self.max_clique_robots = None if max_clique_robots is None else int(max_clique_robots)
         self.method = method
         self.name = "mi_gradient" if method is None else f"mi_gradient:{method}"
         self.grad_tol = float(grad_tol)
@@ -108,9 +129,25 @@ class MIGradientPolicy:
         """The approximation used: the one given, else ``config.approximation``."""
         return config.approximation if self.method is None else self.method
 
+    def clique_positions(self, view: RobotView) -> np.ndarray:
+        """The robots given to the belief, ``(n, 2)``: row 0 the robot, then (at most
+        ``max_clique_robots - 1``) its nearest known robots, nearest first, ties by index.
+
+        With no more known robots than the cap, :attr:`RobotView.team_positions` unchanged
+        (the robot, then the others by index).
+        """
+        q = view.team_positions  # the robot, then the robots it knows of, by index
+        cap = self.max_clique_robots
+        if cap is None or len(q) <= cap:
+            return q
+        d2 = ((q[1:] - q[0]) ** 2).sum(axis=1)
+        keep = np.argsort(d2, kind="stable")[:cap - 1]  # stable: ties by index
+        return np.vstack([q[:1], q[1:][keep]])
+
     def gradient(self, view: RobotView) -> tuple[np.ndarray, float]:
-        """The robot's MI gradient ``(2,)`` and the information ``I[X; z_i]`` at its position."""
-        q = view.team_positions  # the robot, then the robots it knows of
+        """The robot's MI gradient ``(2,)`` and the information ``I[X; z_i]`` at its position,
+        for the clique of :meth:`clique_positions`."""
+        q = self.clique_positions(view)
         adj = disk_adjacency(q, view.config.comm_radius)
         return view.belief.information_gradient(q, self.method_for(view.config), adjacency=adj)
 

@@ -103,3 +103,62 @@ def test_critical_point_planner_goes_around_a_believed_hazard():
         closest = min(closest, np.abs(q - centre).max())  # Chebyshev distance to the cell centre
     assert np.linalg.norm(q - np.array([17.5, 12.5])) < 1.5  # reached the uncertain leaf
     assert closest > 1.25 + 1.0  # never entered the hazard cell or came within 1 m of it
+
+
+# ---- clique cap (a documented deviation from Alg. 2) --------------------------------------------
+
+def _view_of_robot_0(positions, **config):
+    env = hazard_search_v0.parallel_env(n_robots=len(positions), n_hazards=0, **config)
+    env.reset(seed=0, options={"robots": positions, "hazards": []})
+    return env, env.view("robot_0")
+
+
+def test_clique_cap_keeps_the_robot_and_its_nearest_known_robots():
+    # robot 0 at (10, 10); the others at distances 5, 1, 3, 3 (a tie: 2 before 4), 2, 4, 6
+    positions = [[10.0, 10.0], [15.0, 10.0], [10.0, 11.0], [13.0, 10.0], [10.0, 7.0],
+                 [8.0, 10.0], [10.0, 14.0], [4.0, 10.0]]
+    env, view = _view_of_robot_0(positions)
+    assert len(view.neighbors) == 7  # all within R_c = 12 m
+    q = MIGradientPolicy(max_clique_robots=4).clique_positions(view)
+    np.testing.assert_array_equal(q, np.array(positions)[[0, 2, 5, 3]])  # 1 m, 2 m, 3 m (index 3)
+    q = MIGradientPolicy(max_clique_robots=5).clique_positions(view)
+    np.testing.assert_array_equal(q, np.array(positions)[[0, 2, 5, 3, 4]])  # the tie by index
+    assert MIGradientPolicy(max_clique_robots=1).clique_positions(view).shape == (1, 2)
+    # the gradient is the belief's for the kept rows
+    pol = MIGradientPolicy("full", max_clique_robots=3)
+    from hazard_search_env.comms import disk_adjacency
+    kept = np.array(positions)[[0, 2, 5]]
+    g, mi = view.belief.information_gradient(kept, "full", disk_adjacency(kept, 12.0))
+    g2, mi2 = pol.gradient(view)
+    np.testing.assert_array_equal(g, g2)
+    assert mi == mi2
+
+
+def test_clique_cap_at_or_above_the_team_size_changes_nothing():
+    positions = [[10.0, 10.0], [12.0, 10.0], [10.0, 13.0], [9.0, 9.0]]
+    env, view = _view_of_robot_0(positions)
+    for cap in (4, 8, None):
+        q = MIGradientPolicy(max_clique_robots=cap).clique_positions(view)
+        np.testing.assert_array_equal(q, view.team_positions)
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=1)
+    runs = [run_episode(cfg, MIGradientPolicy(max_clique_robots=cap), 0, steps=30)[1]
+            for cap in (4, None)]
+    np.testing.assert_array_equal(runs[0].world.positions, runs[1].world.positions)
+
+
+def test_clique_cap_lets_a_large_clustered_team_decide():
+    """24 robots within R_c of each other: Alg. 2's clique is beyond the MI code's 20 robots."""
+    cfg = HazardSearchConfig(n_robots=24, n_targets=1, n_hazards=0, width=30.0, height=30.0,
+                             root_cells=(3, 3), max_leaves=24, max_targets=2)
+    env = hazard_search_v0.parallel_env(config=cfg)
+    obs, _ = env.reset(seed=0)
+    acts = MIGradientPolicy().act({a: env.view(a) for a in obs}, obs)
+    assert len(acts) == 24 and all(np.all(np.isfinite(a)) for a in acts.values())
+    with pytest.raises(ValueError, match="robots per clique"):
+        MIGradientPolicy(max_clique_robots=None).act({a: env.view(a) for a in obs}, obs)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, "8", np.float64(8.0)])
+def test_clique_cap_refuses_invalid_values(bad):
+    with pytest.raises(ValueError, match="max_clique_robots"):
+        MIGradientPolicy(max_clique_robots=bad)
