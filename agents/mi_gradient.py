@@ -48,8 +48,12 @@ hazard belief), not from a hand-made repulsion.
 
 from __future__ import annotations
 
+import hashlib
+import math
+from dataclasses import dataclass
+
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from hazard_search_env import information
@@ -61,6 +65,81 @@ from hazard_search_env.views import RobotView
 from .base import views_for
 
 __all__ = ["MIGradientPolicy"]
+
+
+#: Largest lattice-by-hazard-cells table kept dense (as the planner always did); above, only its
+#: nonzero entries (the failure model is truncated at ``hazard_radius``).
+_DENSE_ALPHA = 2**16
+#: Entries of the node-by-log sensor table summed at once by the coverage branch.
+_EXPOSURE_BLOCK = 2**20
+#: Weighted graphs remembered (one per distinct hazard occupancy).
+_GRAPHS = 16
+
+
+def _digest(a: np.ndarray) -> bytes:
+    return hashlib.blake2b(a.tobytes(), digest_size=16).digest()
+
+
+def _remember(cache: dict, key, value, size: int) -> None:
+    """``cache[key] = value``, dropping the oldest entries beyond ``size``."""
+    cache.pop(key, None)
+    cache[key] = value
+    while len(cache) > size:
+        del cache[next(iter(cache))]
+
+
+@dataclass(frozen=True, eq=False)
+class _Lattice:
+    """The planner's 8-connected lattice over the world and its graph structure."""
+
+    key: tuple
+    nodes: np.ndarray  # (N, 2), node (ix, iy) at row ix * ny + iy
+    shape: tuple[int, int]
+    src: np.ndarray  # (E,) undirected edges src -- dst
+    dst: np.ndarray
+    length: np.ndarray  # (E,)
+    indices: np.ndarray  # CSR structure of the directed edges (src -> dst, then dst -> src)
+    indptr: np.ndarray
+    perm: np.ndarray  # CSR entry -> directed edge
+
+    @classmethod
+    def build(cls, key: tuple, width: float, height: float, spacing: float) -> _Lattice:
+        nx = max(2, int(round(width / spacing)))
+        ny = max(2, int(round(height / spacing)))
+        xs = (np.arange(nx) + 0.5) * width / nx
+        ys = (np.arange(ny) + 0.5) * height / ny
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        nodes = np.column_stack([gx.ravel(), gy.ravel()])
+        idx = np.arange(nx * ny).reshape(nx, ny)
+        src, dst = [], []
+        for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
+            a = idx[max(0, -dx):nx - max(0, dx), max(0, -dy):ny - max(0, dy)]
+            b = idx[max(0, dx):nx - max(0, -dx) or None, max(0, dy):ny - max(0, -dy) or None]
+            src.append(a.ravel())
+            dst.append(b.ravel())
+        src, dst = np.concatenate(src), np.concatenate(dst)
+        length = np.linalg.norm(nodes[src] - nodes[dst], axis=1)
+        n = len(nodes)
+        ids = np.arange(1, 2 * len(src) + 1, dtype=np.float64)  # edge ids (no zero entries)
+        template = coo_matrix((ids, (np.concatenate([src, dst]), np.concatenate([dst, src]))),
+                              shape=(n, n)).tocsr()
+        return cls(key, nodes, (nx, ny), src, dst, length, template.indices, template.indptr,
+                   template.data.astype(np.intp) - 1)
+
+    def graph(self, w: np.ndarray) -> csr_matrix:
+        """The symmetric weighted graph of edge weights ``w (E,)``: the matrix that
+        ``coo_matrix(...).tocsr()`` builds from both directions, without rebuilding it."""
+        n = len(self.nodes)
+        return csr_matrix((np.concatenate([w, w])[self.perm], self.indices, self.indptr),
+                          shape=(n, n))
+
+    def tiles(self, side: int = 16):
+        """Node indices of square tiles of ``side x side`` nodes (spatially compact)."""
+        nx, ny = self.shape
+        idx = np.arange(nx * ny).reshape(nx, ny)
+        for i in range(0, nx, side):
+            for j in range(0, ny, side):
+                yield idx[i:i + side, j:j + side].ravel()
 
 
 def _binary_entropy(p: np.ndarray) -> np.ndarray:
@@ -96,12 +175,21 @@ class MIGradientPolicy:
         index).  A deviation from Alg. 2, which takes the whole component, for teams too large
         for the ``2^n`` patterns of the clique MI (see the module notes); default 8, above the
         paper's 4 robots, so the paper scenario is unchanged.  ``None``: no cap.
+    planner_max_side : int
+        At most about this many lattice nodes per side: the planner's spacing is
+        ``max(planner_spacing, max(W, H) / planner_max_side)`` (1 m in the paper's 20 m world,
+        1.5625 m in a 100 m one).
+    planner_cache : bool
+        Remember the planner's lattice, its ``alpha`` table, the weighted graphs (per hazard
+        occupancy), the goal nodes and the sensor exposure between calls (default).  ``False``
+        recomputes them at every call, with the same results.
     """
 
     def __init__(self, method: str | None = None, grad_tol: float = 1e-4, mi_tol: float = 0.01,
                  resume_factor: float = 2.0, distance_weight: float = 0.02,
                  risk_weight: float = 20.0, resolved_entropy: float = 0.05,
-                 planner_spacing: float = 1.0, max_clique_robots: int | None = 8) -> None:
+                 planner_spacing: float = 1.0, max_clique_robots: int | None = 8,
+                 planner_max_side: int = 64, planner_cache: bool = True) -> None:
         if method is not None and method not in information.METHODS:
             raise ValueError(f"method must be one of {information.METHODS}, got {method!r}")
         if max_clique_robots is not None and (
@@ -119,11 +207,23 @@ class MIGradientPolicy:
         self.risk_weight = float(risk_weight)
         self.resolved_entropy = float(resolved_entropy)
         self.planner_spacing = float(planner_spacing)
-        self._lattice: tuple | None = None
+        if not (math.isfinite(self.planner_spacing) and self.planner_spacing > 0):
+            raise ValueError(f"planner_spacing must be a positive number, got {planner_spacing!r}")
+        if (isinstance(planner_max_side, (bool, np.bool_))
+                or not isinstance(planner_max_side, (int, np.integer)) or planner_max_side < 2):
+            raise ValueError(f"planner_max_side must be an integer >= 2, got {planner_max_side!r}")
+        self.planner_max_side = int(planner_max_side)
+        self.planner_cache = bool(planner_cache)
+        self._lattices: dict = {}
+        self._alphas: dict = {}
+        self._graphs: dict = {}
+        self._goals: dict = {}
+        self._exposures: dict = {}
         self.last_mode: dict[str, str] = {}
 
     def reset(self, seed: int | None = None) -> None:  # deterministic policy
         self.last_mode = {}
+        self._exposures = {}  # the logs start again (the other caches stay valid)
 
     def method_for(self, config: HazardSearchConfig) -> str:
         """The approximation used: the one given, else ``config.approximation``."""
@@ -151,50 +251,133 @@ class MIGradientPolicy:
         adj = disk_adjacency(q, view.config.comm_radius)
         return view.belief.information_gradient(q, self.method_for(view.config), adjacency=adj)
 
-    def _lattice_for(self, cfg):
-        key = (cfg.width, cfg.height, self.planner_spacing)
-        if self._lattice is None or self._lattice[0] != key:
-            nx = max(2, int(round(cfg.width / self.planner_spacing)))
-            ny = max(2, int(round(cfg.height / self.planner_spacing)))
-            xs = (np.arange(nx) + 0.5) * cfg.width / nx
-            ys = (np.arange(ny) + 0.5) * cfg.height / ny
-            gx, gy = np.meshgrid(xs, ys, indexing="ij")
-            nodes = np.column_stack([gx.ravel(), gy.ravel()])
-            idx = np.arange(nx * ny).reshape(nx, ny)
-            src, dst = [], []
-            for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
-                a = idx[max(0, -dx):nx - max(0, dx), max(0, -dy):ny - max(0, dy)]
-                b = idx[max(0, dx):nx - max(0, -dx) or None, max(0, dy):ny - max(0, -dy) or None]
-                src.append(a.ravel())
-                dst.append(b.ravel())
-            src, dst = np.concatenate(src), np.concatenate(dst)
-            length = np.linalg.norm(nodes[src] - nodes[dst], axis=1)
-            self._lattice = (key, nodes, src, dst, length, (nx, ny))
-        return self._lattice
+    # ---- the critical-point planner ----------------------------------------------------------
+    def planner_spacing_for(self, cfg: HazardSearchConfig) -> float:
+        """The planner's lattice spacing in a world of ``cfg``: ``planner_spacing``, coarsened to
+        ``max(W, H) / planner_max_side`` in large worlds."""
+        return max(self.planner_spacing, max(cfg.width, cfg.height) / self.planner_max_side)
+
+    def _lattice_for(self, cfg: HazardSearchConfig) -> _Lattice:
+        spacing = self.planner_spacing_for(cfg)
+        key = (cfg.width, cfg.height, spacing)
+        lat = self._lattices.get(key)
+        if lat is None:
+            lat = _Lattice.build(key, cfg.width, cfg.height, spacing)
+            _remember(self._lattices, key, lat, 4)
+        return lat
+
+    def _alpha_table(self, lat: _Lattice, e, cfg: HazardSearchConfig):
+        """``alpha`` of the lattice nodes on the belief's hazard cells (eq. 7), dense
+        ``(N, m_H)`` when small, else sparse ``(rows, cols, values)``; remembered per lattice,
+        hazard cells and failure model (alpha does not depend on the occupancies)."""
+        bounds = np.ascontiguousarray(e.hazard_bounds, dtype=np.float64)
+        key = (lat.key, _digest(bounds), len(bounds), cfg.failure_model, cfg.sample_spacing)
+        hit = self._alphas.get(key) if self.planner_cache else None
+        if hit is not None:
+            return key, hit
+        n = len(lat.nodes)
+        if n * len(bounds) <= _DENSE_ALPHA:
+            table = e.alpha(lat.nodes)  # (N, m_H), as the planner always computed it
+        else:  # tile by tile, so that each call evaluates only the cells near its tile
+            rows, cols, vals = [], [], []
+            for tile in lat.tiles():
+                a = e.alpha(lat.nodes[tile])
+                r, c = np.nonzero(a)
+                rows.append(tile[r])
+                cols.append(c)
+                vals.append(a[r, c])
+            rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+            order = np.lexsort((cols, rows))
+            table = (rows[order], cols[order], vals[order])
+        if self.planner_cache:
+            _remember(self._alphas, key, table, 4)
+        return key, table
+
+    def _graph(self, lat: _Lattice, e, cfg: HazardSearchConfig) -> csr_matrix:
+        """The lattice graph weighted by length and risk under the belief's hazard occupancy
+        (see the module notes), remembered per (alpha table, occupancy, weights)."""
+        occ = np.ascontiguousarray(e.hazard_occupancy(), dtype=np.float64)
+        alpha_key, table = self._alpha_table(lat, e, cfg)
+        key = (alpha_key, _digest(occ), cfg.p_f, cfg.step_size, self.risk_weight)
+        graph = self._graphs.get(key) if self.planner_cache else None
+        if graph is not None:
+            return graph
+        if isinstance(table, tuple):  # sparse: only the nonzero alpha terms
+            rows, cols, vals = table
+            log_s = np.log1p(-cfg.p_f) + np.bincount(rows, weights=np.log1p(-vals * occ[cols]),
+                                                     minlength=len(lat.nodes))
+        else:
+            log_s = np.log1p(-cfg.p_f) + np.log1p(-table * occ).sum(axis=1)
+        risk = -0.5 * (log_s[lat.src] + log_s[lat.dst])  # nats of log-survival per step
+        w = lat.length * (1.0 + self.risk_weight * risk / cfg.step_size)
+        graph = lat.graph(w)
+        if self.planner_cache:
+            _remember(self._graphs, key, graph, _GRAPHS)
+        return graph
+
+    def _goal_nodes(self, lat: _Lattice, centers: np.ndarray) -> np.ndarray:
+        """The lattice node nearest to each target-cell centre (remembered per cells)."""
+        centers = np.ascontiguousarray(centers, dtype=np.float64)
+        key = (lat.key, _digest(centers), len(centers))
+        hit = self._goals.get(key) if self.planner_cache else None
+        if hit is None:
+            hit = np.empty(len(centers), dtype=np.intp)
+            for i in range(0, len(centers), 64):  # bounded (64, N, 2) temporaries
+                c = centers[i:i + 64]
+                hit[i:i + 64] = np.argmin(np.linalg.norm(c[:, None] - lat.nodes[None], axis=-1),
+                                          axis=1)
+            if self.planner_cache:
+                _remember(self._goals, key, hit, 16)
+        return hit
+
+    def _exposure(self, agent: str, lat: _Lattice, e, cfg: HazardSearchConfig) -> np.ndarray:
+        """``sum_t g_s(q_t, x)`` over the positions of the belief's log, for every node.
+
+        Summed in blocks of ``B = _EXPOSURE_BLOCK // N`` log entries, in log order: complete
+        blocks are remembered per robot (the log only grows), the last partial block is
+        summed afresh.  The result depends only on the log, not on when it was asked; while
+        the log has at most ``B`` entries (the paper scenario) it is the one dense sum.
+        """
+        log = tuple(e.log)
+        nodes = lat.nodes
+        n, size = len(nodes), len(log)
+        block = max(1, _EXPOSURE_BLOCK // n)
+        key = (lat.key, cfg.sensor_model)
+        hit = self._exposures.get(agent) if self.planner_cache else None
+        if hit is not None and (hit[0] != key or len(hit[1]) > size or log[:len(hit[1])] != hit[1]):
+            hit = None
+        done, total = (hit[1], hit[2]) if hit is not None else ((), np.zeros(n))
+        full = (size // block) * block
+        if len(done) < full:
+            total = total.copy()
+            for b in range(len(done), full, block):
+                seen = np.array([m_.position for m_ in log[b:b + block]], dtype=np.float64)
+                total += cfg.sensor_model(nodes, seen).sum(axis=1)
+            done = log[:full]
+            if self.planner_cache:
+                _remember(self._exposures, agent, (key, done, total), 256)
+        if size == full:
+            return total
+        seen = np.array([m_.position for m_ in log[full:]], dtype=np.float64).reshape(-1, 2)
+        return total + cfg.sensor_model(nodes, seen).sum(axis=1)
 
     def _fallback(self, view: RobotView) -> np.ndarray:
         cfg = view.config
         e = view.belief
         q = view.position
-        _, nodes, src, dst, length, (nx, ny) = self._lattice_for(cfg)
-        alpha = e.alpha(nodes)  # (N, m_H)
-        log_s = np.log1p(-cfg.p_f) + np.log1p(-alpha * e.hazard_occupancy()).sum(axis=1)
-        risk = -0.5 * (log_s[src] + log_s[dst])  # nats of log-survival per step, edge average
-        w = length * (1.0 + self.risk_weight * risk / cfg.step_size)
-        n = len(nodes)
-        graph = coo_matrix((np.concatenate([w, w]), (np.concatenate([src, dst]),
-                            np.concatenate([dst, src]))), shape=(n, n)).tocsr()
+        lat = self._lattice_for(cfg)
+        nodes = lat.nodes
+        graph = self._graph(lat, e, cfg)
         start = int(np.argmin(np.linalg.norm(nodes - q, axis=1)))
         cost, pred = dijkstra(graph, indices=start, return_predecessors=True)
         centers = e.target_centers
         h = _binary_entropy(e.target_occupancy())
         if h.max() >= self.resolved_entropy:
-            goal_nodes = np.argmin(np.linalg.norm(centers[:, None] - nodes[None], axis=-1), axis=1)
+            goal_nodes = self._goal_nodes(lat, centers)
             best = int(np.argmax(h / (cost[goal_nodes] + cfg.sensor_radius)))
             node, target = int(goal_nodes[best]), centers[best]
         else:  # coverage: the least observed place, not too far
-            seen = np.array([m_.position for m_ in e.log], dtype=np.float64).reshape(-1, 2)
-            exposure = cfg.sensor_model(nodes, seen).sum(axis=1) if len(seen) else np.zeros(n)
+            exposure = self._exposure(view.agent, lat, e, cfg)
             node = int(np.argmin(exposure + self.distance_weight * cost))
             target = nodes[node]
         path = [node]
