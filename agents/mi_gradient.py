@@ -15,8 +15,9 @@ itself and its ``max_clique_robots - 1`` nearest known robots (nearest first, ti
 drops the others.  Alg. 2 takes every robot of the footprint-overlap component (FF) or every
 known robot (Full); their MI costs ``2^n`` reading patterns, so a team of 32 or 64 robots
 clustered within ``R_c`` would ask for an intractable clique (the MI code refuses more than 20
-robots).  The dropped robots are the farthest, whose footprints overlap the robot's least, so
-their terms of eqs. 16-22 are the smallest.  The default cap of 8 exceeds the paper's team of 4,
+robots).  The dropped robots are the farthest, whose footprints overlap the robot's least (not
+at all beyond twice the sensor radius, where they enter an FF clique only through a chain of
+others).  The default cap of 8 exceeds the paper's team of 4,
 so there the control is exactly Alg. 2; ``max_clique_robots=None`` disables the cap.
 
 Critical points.  The paper is silent on what a robot does where the gradient vanishes (at the
@@ -25,7 +26,8 @@ start far from any unresolved region, or once its local region is resolved).  He
 ``mi_tol`` (a local maximum not worth staying at), the robot heads for the most uncertain place
 it knows of along the safest path its own belief allows:
 
-1. a risk map on a lattice of ``planner_spacing`` (1 m): the probability of surviving one step at
+1. a risk map on a lattice of ``planner_spacing`` (1 m; coarser in large worlds, see below): the
+   probability of surviving one step at
    ``x``, ``s(x) = (1 - p_f) prod_k (1 - psi(k in H) alpha(x, k))`` (the mean-field value of
    eq. 2 under the hazard belief, exact for at most one hazard);
 2. shortest paths (Dijkstra, 8-connected) from the robot with edge cost
@@ -44,6 +46,20 @@ The gradient takes over again once ``I[X; z_i] >= resume_factor * mi_tol`` (hyst
 a robot leaving a resolved region is pulled back by the weak gradient of its local maximum).
 Hazard avoidance in both modes comes from the model (the failure likelihood of eq. 2 under the
 hazard belief), not from a hand-made repulsion.
+
+Cost at scale.  The lattice spacing is ``max(planner_spacing, max(W, H) / planner_max_side)``
+(1 m in the paper's 20 m world, 1.5625 m in a 100 m one).  ``alpha`` of the lattice nodes
+depends only on the hazard cells and the failure model, not on the occupancies, so it is asked
+of the belief once per lattice and cells: in one call, as a dense ``(N, m_H)`` table, while that
+has at most ``2^16`` entries; otherwise tile by tile (so that each call evaluates only the cells
+near its tile) and kept sparse, since the failure model is zero beyond ``hazard_radius``.  The
+weighted graph is remembered per hazard occupancy (a bounded cache that robots and steps with
+equal occupancies share; its structure is built once per lattice), the goal nodes per target
+cells, and the coverage exposure is summed in blocks of the log that are remembered per robot.
+Only Dijkstra (under 1 ms on a 64 x 64 lattice) and the goal choice run at every call.  In the
+paper scenario every number is the one the uncached planner computes, bit for bit; with the
+sparse table, or a log of more than ``2^20 / N`` entries, the risk map and the exposure are
+equal to it up to rounding.
 """
 
 from __future__ import annotations

@@ -162,3 +162,143 @@ def test_clique_cap_lets_a_large_clustered_team_decide():
 def test_clique_cap_refuses_invalid_values(bad):
     with pytest.raises(ValueError, match="max_clique_robots"):
         MIGradientPolicy(max_clique_robots=bad)
+
+
+# ---- the critical-point planner at scale --------------------------------------------------------
+
+BIG = {"width": 100.0, "height": 100.0, "root_cells": (4, 4), "min_leaf_size": 6.25,
+       "max_leaves": 16, "max_targets": 2, "hazard_cells": (16, 16), "n_robots": 2,
+       "base_station": (2.0, 2.0)}
+
+
+def _lockstep(cfg, policies, seed, steps, options=None):
+    """Run one env with ``policies[0]``; every policy must give the same actions each step."""
+    env = hazard_search_v0.parallel_env(config=cfg)
+    obs, _ = env.reset(seed=seed, options=options)
+    for p in policies:
+        p.reset(seed)
+    explored = 0
+    for _ in range(steps):
+        views = {a: env.view(a) for a in obs}
+        acts = [p.act(views, obs) for p in policies]
+        for other in acts[1:]:
+            for a in acts[0]:
+                np.testing.assert_array_equal(acts[0][a], other[a])
+        explored += sum(m == "explore" for m in policies[0].last_mode.values())
+        obs, *_ = env.step(acts[0])
+        if not env.agents:
+            break
+    return explored
+
+
+def test_planner_cache_gives_the_same_actions_as_recomputing():
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=1)
+    explored = _lockstep(cfg, [MIGradientPolicy(), MIGradientPolicy(planner_cache=False)],
+                         seed=0, steps=60, options=HAZARD_BETWEEN)
+    assert explored > 0  # the planner ran
+    # coverage mode everywhere (no leaf counts as uncertain), exposure summed in small blocks
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=0, n_robots=2)
+    pols = [MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0),
+            MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0, planner_cache=False)]
+    import agents.mi_gradient as mg
+    old = mg._EXPOSURE_BLOCK
+    try:
+        mg._EXPOSURE_BLOCK = 400 * 3  # blocks of 3 log entries on the 20 x 20 lattice
+        assert _lockstep(cfg, pols, seed=1, steps=12) == 2 * 12
+    finally:
+        mg._EXPOSURE_BLOCK = old
+
+
+def test_block_exposure_matches_the_dense_sum():
+    import agents.mi_gradient as mg
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=0, n_robots=2)
+    env = hazard_search_v0.parallel_env(config=cfg)
+    obs, _ = env.reset(seed=2)
+    for _ in range(10):
+        obs, *_ = env.step({a: np.array([0.7, 0.4], np.float32) for a in obs})
+    view = env.view("robot_0")
+    pol = MIGradientPolicy()
+    lat = pol._lattice_for(cfg)
+    dense = pol._exposure("robot_0", lat, view.belief, cfg)  # one block: the dense sum
+    seen = np.array([m.position for m in view.belief.log])
+    np.testing.assert_array_equal(dense, cfg.sensor_model(lat.nodes, seen).sum(axis=1))
+    old = mg._EXPOSURE_BLOCK
+    try:
+        mg._EXPOSURE_BLOCK = 400 * 4
+        blocks = pol._exposure("robot_1", lat, view.belief, cfg)
+    finally:
+        mg._EXPOSURE_BLOCK = old
+    np.testing.assert_allclose(blocks, dense, rtol=1e-12, atol=1e-12)
+
+
+def test_planner_cache_follows_the_hazard_occupancy():
+    """A changed hazard belief gives a new weighted graph; the old one is found again."""
+    from hazard_search_env.rfs import RFSDistribution
+
+    env = hazard_search_v0.parallel_env(n_robots=1, n_hazards=0)
+    env.reset(seed=0, options={"robots": [[2.5, 10.0]], "hazards": []})
+    e = env.estimators[0]
+    pol = MIGradientPolicy()
+    a_prior = pol._fallback(env.view("robot_0"))
+    assert len(pol._graphs) == 1
+    prior = e.hazards
+    cell = int(e.hazard_grid.locate(np.array([[2.0, 8.0]]))[0])
+    probs = np.zeros(prior.n_sets)
+    probs[1 + cell] = 1.0  # a hazard known to be right ahead
+    e.hazards = RFSDistribution(prior.sets, probs)
+    a_hazard = pol._fallback(env.view("robot_0"))
+    assert len(pol._graphs) == 2
+    np.testing.assert_array_equal(a_hazard,
+                                  MIGradientPolicy(planner_cache=False)._fallback(env.view("robot_0")))
+    assert not np.array_equal(a_hazard, a_prior)
+    e.hazards = prior
+    np.testing.assert_array_equal(pol._fallback(env.view("robot_0")), a_prior)
+    assert len(pol._graphs) == 2  # found again
+
+
+def test_planner_uses_a_coarser_lattice_in_a_large_world():
+    small = HazardSearchConfig()
+    big = HazardSearchConfig(**BIG)
+    pol = MIGradientPolicy()
+    assert pol.planner_spacing_for(small) == 1.0  # the paper world keeps 1 m
+    assert pol._lattice_for(small).shape == (20, 20)
+    assert pol.planner_spacing_for(big) == 100.0 / 64
+    assert pol._lattice_for(big).shape == (64, 64)
+    assert MIGradientPolicy(planner_max_side=25)._lattice_for(big).shape == (25, 25)
+    env = hazard_search_v0.parallel_env(config=big)
+    obs, _ = env.reset(seed=0)
+    view = env.view("robot_0")
+    lat = pol._lattice_for(big)
+    # the sparse alpha table holds exactly the belief's nonzero alpha entries
+    _, (rows, cols, vals) = pol._alpha_table(lat, view.belief, big)
+    some = np.arange(0, len(lat.nodes), 37)
+    dense = view.belief.alpha(lat.nodes[some])
+    table = np.zeros((len(lat.nodes), len(view.belief.hazard_bounds)))
+    table[rows, cols] = vals
+    np.testing.assert_array_equal(table[some], dense)
+    # the risk weights agree with the dense formula up to rounding
+    occ = view.belief.hazard_occupancy()
+    log_s = np.log1p(-big.p_f) + np.log1p(-table * occ).sum(axis=1)
+    risk = -0.5 * (log_s[lat.src] + log_s[lat.dst])
+    w = lat.length * (1.0 + pol.risk_weight * risk / big.step_size)
+    graph = pol._graph(lat, view.belief, big)
+    np.testing.assert_allclose(graph.toarray(), lat.graph(w).toarray(), rtol=1e-13)
+    a = pol._fallback(view)
+    assert np.isclose(np.linalg.norm(a), 1.0)
+
+
+def test_planner_is_deterministic_and_caches_do_not_leak_across_episodes():
+    cfg = HazardSearchConfig(**BIG)
+    used = MIGradientPolicy()
+    _lockstep(cfg, [used], seed=3, steps=5)  # fills its caches
+    explored = _lockstep(cfg, [used, MIGradientPolicy(), MIGradientPolicy(planner_cache=False)],
+                         seed=4, steps=8)
+    assert explored > 0
+
+
+@pytest.mark.parametrize("kwargs", [{"planner_max_side": 1}, {"planner_max_side": 8.0},
+                                    {"planner_max_side": True}, {"planner_spacing": 0.0},
+                                    {"planner_spacing": float("nan")}])
+def test_planner_parameters_are_validated(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        MIGradientPolicy(**kwargs)
