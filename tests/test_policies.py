@@ -103,3 +103,202 @@ def test_critical_point_planner_goes_around_a_believed_hazard():
         closest = min(closest, np.abs(q - centre).max())  # Chebyshev distance to the cell centre
     assert np.linalg.norm(q - np.array([17.5, 12.5])) < 1.5  # reached the uncertain leaf
     assert closest > 1.25 + 1.0  # never entered the hazard cell or came within 1 m of it
+
+
+# ---- clique cap (a documented deviation from Alg. 2) --------------------------------------------
+
+def _view_of_robot_0(positions, **config):
+    env = hazard_search_v0.parallel_env(n_robots=len(positions), n_hazards=0, **config)
+    env.reset(seed=0, options={"robots": positions, "hazards": []})
+    return env, env.view("robot_0")
+
+
+def test_clique_cap_keeps_the_robot_and_its_nearest_known_robots():
+    # robot 0 at (10, 10); the others at distances 5, 1, 3, 3 (a tie: 2 before 4), 2, 4, 6
+    positions = [[10.0, 10.0], [15.0, 10.0], [10.0, 11.0], [13.0, 10.0], [10.0, 7.0],
+                 [8.0, 10.0], [10.0, 14.0], [4.0, 10.0]]
+    env, view = _view_of_robot_0(positions)
+    assert len(view.neighbors) == 7  # all within R_c = 12 m
+    q = MIGradientPolicy(max_clique_robots=4).clique_positions(view)
+    np.testing.assert_array_equal(q, np.array(positions)[[0, 2, 5, 3]])  # 1 m, 2 m, 3 m (index 3)
+    q = MIGradientPolicy(max_clique_robots=5).clique_positions(view)
+    np.testing.assert_array_equal(q, np.array(positions)[[0, 2, 5, 3, 4]])  # the tie by index
+    assert MIGradientPolicy(max_clique_robots=1).clique_positions(view).shape == (1, 2)
+    # the gradient is the belief's for the kept rows
+    pol = MIGradientPolicy("full", max_clique_robots=3)
+    from hazard_search_env.comms import disk_adjacency
+    kept = np.array(positions)[[0, 2, 5]]
+    g, mi = view.belief.information_gradient(kept, "full", disk_adjacency(kept, 12.0))
+    g2, mi2 = pol.gradient(view)
+    np.testing.assert_array_equal(g, g2)
+    assert mi == mi2
+
+
+def test_clique_cap_at_or_above_the_team_size_changes_nothing():
+    positions = [[10.0, 10.0], [12.0, 10.0], [10.0, 13.0], [9.0, 9.0]]
+    env, view = _view_of_robot_0(positions)
+    for cap in (4, 8, None):
+        q = MIGradientPolicy(max_clique_robots=cap).clique_positions(view)
+        np.testing.assert_array_equal(q, view.team_positions)
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=1)
+    runs = [run_episode(cfg, MIGradientPolicy(max_clique_robots=cap), 0, steps=30)[1]
+            for cap in (4, None)]
+    np.testing.assert_array_equal(runs[0].world.positions, runs[1].world.positions)
+
+
+def test_clique_cap_lets_a_large_clustered_team_decide():
+    """24 robots within R_c of each other: Alg. 2's clique is beyond the MI code's 20 robots."""
+    cfg = HazardSearchConfig(n_robots=24, n_targets=1, n_hazards=0, width=30.0, height=30.0,
+                             root_cells=(3, 3), max_leaves=24, max_targets=2)
+    env = hazard_search_v0.parallel_env(config=cfg)
+    obs, _ = env.reset(seed=0)
+    acts = MIGradientPolicy().act({a: env.view(a) for a in obs}, obs)
+    assert len(acts) == 24 and all(np.all(np.isfinite(a)) for a in acts.values())
+    with pytest.raises(ValueError, match="robots per clique"):
+        MIGradientPolicy(max_clique_robots=None).act({a: env.view(a) for a in obs}, obs)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 2.5, True, "8", np.float64(8.0)])
+def test_clique_cap_refuses_invalid_values(bad):
+    with pytest.raises(ValueError, match="max_clique_robots"):
+        MIGradientPolicy(max_clique_robots=bad)
+
+
+# ---- the critical-point planner at scale --------------------------------------------------------
+
+BIG = {"width": 100.0, "height": 100.0, "root_cells": (4, 4), "min_leaf_size": 6.25,
+       "max_leaves": 16, "max_targets": 2, "hazard_cells": (16, 16), "n_robots": 2,
+       "base_station": (2.0, 2.0)}
+
+
+def _lockstep(cfg, policies, seed, steps, options=None):
+    """Run one env with ``policies[0]``; every policy must give the same actions each step."""
+    env = hazard_search_v0.parallel_env(config=cfg)
+    obs, _ = env.reset(seed=seed, options=options)
+    for p in policies:
+        p.reset(seed)
+    explored = 0
+    for _ in range(steps):
+        views = {a: env.view(a) for a in obs}
+        acts = [p.act(views, obs) for p in policies]
+        for other in acts[1:]:
+            for a in acts[0]:
+                np.testing.assert_array_equal(acts[0][a], other[a])
+        explored += sum(m == "explore" for m in policies[0].last_mode.values())
+        obs, *_ = env.step(acts[0])
+        if not env.agents:
+            break
+    return explored
+
+
+def test_planner_cache_gives_the_same_actions_as_recomputing():
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=1)
+    explored = _lockstep(cfg, [MIGradientPolicy(), MIGradientPolicy(planner_cache=False)],
+                         seed=0, steps=60, options=HAZARD_BETWEEN)
+    assert explored > 0  # the planner ran
+    # coverage mode everywhere (no leaf counts as uncertain), exposure summed in small blocks
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=0, n_robots=2)
+    pols = [MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0),
+            MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0, planner_cache=False)]
+    import agents.mi_gradient as mg
+    old = mg._EXPOSURE_BLOCK
+    try:
+        mg._EXPOSURE_BLOCK = 400 * 3  # blocks of 3 log entries on the 20 x 20 lattice
+        assert _lockstep(cfg, pols, seed=1, steps=12) == 2 * 12
+    finally:
+        mg._EXPOSURE_BLOCK = old
+
+
+def test_block_exposure_matches_the_dense_sum():
+    import agents.mi_gradient as mg
+    cfg = HazardSearchConfig(n_targets=1, n_hazards=0, n_robots=2)
+    env = hazard_search_v0.parallel_env(config=cfg)
+    obs, _ = env.reset(seed=2)
+    for _ in range(10):
+        obs, *_ = env.step({a: np.array([0.7, 0.4], np.float32) for a in obs})
+    view = env.view("robot_0")
+    pol = MIGradientPolicy()
+    lat = pol._lattice_for(cfg)
+    dense = pol._exposure("robot_0", lat, view.belief, cfg)  # one block: the dense sum
+    seen = np.array([m.position for m in view.belief.log])
+    np.testing.assert_array_equal(dense, cfg.sensor_model(lat.nodes, seen).sum(axis=1))
+    old = mg._EXPOSURE_BLOCK
+    try:
+        mg._EXPOSURE_BLOCK = 400 * 4
+        blocks = pol._exposure("robot_1", lat, view.belief, cfg)
+    finally:
+        mg._EXPOSURE_BLOCK = old
+    np.testing.assert_allclose(blocks, dense, rtol=1e-12, atol=1e-12)
+
+
+def test_planner_cache_follows_the_hazard_occupancy():
+    """A changed hazard belief gives a new weighted graph; the old one is found again."""
+    from hazard_search_env.rfs import RFSDistribution
+
+    env = hazard_search_v0.parallel_env(n_robots=1, n_hazards=0)
+    env.reset(seed=0, options={"robots": [[2.5, 10.0]], "hazards": []})
+    e = env.estimators[0]
+    pol = MIGradientPolicy()
+    a_prior = pol._fallback(env.view("robot_0"))
+    assert len(pol._graphs) == 1
+    prior = e.hazards
+    cell = int(e.hazard_grid.locate(np.array([[2.0, 8.0]]))[0])
+    probs = np.zeros(prior.n_sets)
+    probs[1 + cell] = 1.0  # a hazard known to be right ahead
+    e.hazards = RFSDistribution(prior.sets, probs)
+    a_hazard = pol._fallback(env.view("robot_0"))
+    assert len(pol._graphs) == 2
+    np.testing.assert_array_equal(a_hazard,
+                                  MIGradientPolicy(planner_cache=False)._fallback(env.view("robot_0")))
+    assert not np.array_equal(a_hazard, a_prior)
+    e.hazards = prior
+    np.testing.assert_array_equal(pol._fallback(env.view("robot_0")), a_prior)
+    assert len(pol._graphs) == 2  # found again
+
+
+def test_planner_uses_a_coarser_lattice_in_a_large_world():
+    small = HazardSearchConfig()
+    big = HazardSearchConfig(**BIG)
+    pol = MIGradientPolicy()
+    assert pol.planner_spacing_for(small) == 1.0  # the paper world keeps 1 m
+    assert pol._lattice_for(small).shape == (20, 20)
+    assert pol.planner_spacing_for(big) == 100.0 / 64
+    assert pol._lattice_for(big).shape == (64, 64)
+    assert MIGradientPolicy(planner_max_side=25)._lattice_for(big).shape == (25, 25)
+    env = hazard_search_v0.parallel_env(config=big)
+    obs, _ = env.reset(seed=0)
+    view = env.view("robot_0")
+    lat = pol._lattice_for(big)
+    # the sparse alpha table holds exactly the belief's nonzero alpha entries
+    _, (rows, cols, vals) = pol._alpha_table(lat, view.belief, big)
+    some = np.arange(0, len(lat.nodes), 37)
+    dense = view.belief.alpha(lat.nodes[some])
+    table = np.zeros((len(lat.nodes), len(view.belief.hazard_bounds)))
+    table[rows, cols] = vals
+    np.testing.assert_array_equal(table[some], dense)
+    # the risk weights agree with the dense formula up to rounding
+    occ = view.belief.hazard_occupancy()
+    log_s = np.log1p(-big.p_f) + np.log1p(-table * occ).sum(axis=1)
+    risk = -0.5 * (log_s[lat.src] + log_s[lat.dst])
+    w = lat.length * (1.0 + pol.risk_weight * risk / big.step_size)
+    graph = pol._graph(lat, view.belief, big)
+    np.testing.assert_allclose(graph.toarray(), lat.graph(w).toarray(), rtol=1e-13)
+    a = pol._fallback(view)
+    assert np.isclose(np.linalg.norm(a), 1.0)
+
+
+def test_planner_is_deterministic_and_caches_do_not_leak_across_episodes():
+    cfg = HazardSearchConfig(**BIG)
+    used = MIGradientPolicy()
+    _lockstep(cfg, [used], seed=3, steps=5)  # fills its caches
+    explored = _lockstep(cfg, [used, MIGradientPolicy(), MIGradientPolicy(planner_cache=False)],
+                         seed=4, steps=8)
+    assert explored > 0
+
+
+@pytest.mark.parametrize("kwargs", [{"planner_max_side": 1}, {"planner_max_side": 8.0},
+                                    {"planner_max_side": True}, {"planner_spacing": 0.0},
+                                    {"planner_spacing": float("nan")}])
+def test_planner_parameters_are_validated(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        MIGradientPolicy(**kwargs)
