@@ -84,6 +84,9 @@ def prior_mean(k_max: int, m: int, kind: str) -> float:
     return float(sum(j * c for j, c in enumerate(counts)) / sum(counts))
 
 
+#: Largest clique whose information the factored belief computes (see information_gradient).
+MAX_CLIQUE = 6
+
 #: Larger queries (a planner's lattice) bypass the memo instead of flushing it.
 MEMO_BATCH = 256
 
@@ -368,6 +371,9 @@ class FactoredBelief:
         correlates their failures and the gradient is that of ``I_fact = H[Z] -
         sum_i H[z_i | X]``, which omits ``TC[Z | X] >= 0`` (a lower bound of ``I``; see
         :func:`.factored_mi.hazard_correlation_bound`).  ``"sn"`` and ``"pw"`` are exact.
+        A clique of more than :data:`MAX_CLIQUE` robots (6; ``H[Z]`` costs ``4^n``) keeps
+        robot 0 and its nearest members (ties by index), a deviation from Alg. 2 that never
+        happens with the paper's 4 robots.
         """
         c = self.config
         q = _points(q)
@@ -376,6 +382,9 @@ class FactoredBelief:
         tc, mu, dmu = _union(t_rows)
         hc, al, dal = _union(h_rows)
         robots = method_robots(method, 0, mu > 0.0, adjacency)
+        if method != "pw" and len(robots) > MAX_CLIQUE:  # robot 0 and its nearest, by index
+            d = np.linalg.norm(q[robots] - q[0], axis=1)
+            robots = np.sort(robots[np.lexsort((robots, d))[:MAX_CLIQUE]])
         p = self._p[tc]
         r = self._r[hc]
         kw = {"p_fp": c.p_fp, "p_f": c.p_f}

@@ -258,3 +258,17 @@ def test_validation_script_compares_the_beliefs_on_the_same_readings(tmp_path):
         validate_factored.main(["--seed-offset", "9000", "--seeds", "1"])
     text = validate_factored.main(["--seeds", "1", "--steps", "3", "--out", str(tmp_path)])
     assert (tmp_path / "validation.md").read_text().strip() == text.strip()
+
+
+def test_a_large_clique_keeps_the_robot_and_its_nearest():
+    from hazard_search_env import factored
+
+    cfg = HazardSearchConfig(belief="factored", width=40.0, height=40.0, n_robots=9)
+    b = FactoredBelief(cfg)
+    rng = np.random.default_rng(0)
+    q = np.vstack([[20.0, 20.0], 20.0 + rng.uniform(-2, 2, (8, 2))])
+    g, here = b.information_gradient(q, "ff")
+    near = np.argsort(np.linalg.norm(q - q[0], axis=1), kind="stable")[:factored.MAX_CLIQUE]
+    g6, _ = b.information_gradient(q[np.sort(near)], "full")
+    np.testing.assert_allclose(g, g6, rtol=1e-12, atol=1e-15)
+    assert np.all(np.isfinite(g)) and here > 0
