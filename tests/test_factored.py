@@ -272,3 +272,30 @@ def test_a_large_clique_keeps_the_robot_and_its_nearest():
     g6, _ = b.information_gradient(q[np.sort(near)], "full")
     np.testing.assert_allclose(g, g6, rtol=1e-12, atol=1e-15)
     assert np.all(np.isfinite(g)) and here > 0
+
+
+def test_the_checkers_pass_on_the_factored_belief():
+    import functools
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+    from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+    kw = {**SMALL, "n_robots": 3, "max_cycles": 30}
+    parallel_api_test(hazard_search_v0.parallel_env(**kw), num_cycles=60)  # crosses episode ends
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parallel_seed_test(functools.partial(hazard_search_v0.parallel_env, **kw), num_cycles=10)
+    single = gym.make("HazardSearch-v0", **{k: v for k, v in kw.items() if k != "n_robots"})
+    check_env(single.unwrapped, skip_render_check=True)
+    large = hazard_search_v0.parallel_env(scenario="large", max_cycles=12)
+    obs, _ = large.reset(seed=2)
+    while large.agents:
+        obs, rew, term, trunc, infos = large.step(
+            {a: large.action_space(a).sample() for a in large.agents})
+        assert all(large.observation_space(a).contains(o) for a, o in obs.items())
+        assert all(np.isfinite(r) for r in rew.values())
+    assert large.state().shape == large.state_space.shape
+    frame = hazard_search_v0.parallel_env(**kw, render_mode="rgb_array")
+    frame.reset(seed=0)
+    assert frame.render().ndim == 3
