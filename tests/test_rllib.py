@@ -80,10 +80,16 @@ def test_training_writes_a_checkpoint_that_restores_and_acts(trained):
     for (k, v), (k2, v2) in zip(policy.module.state_dict().items(),
                                 again.state_dict().items(), strict=True):
         assert k == k2 and np.array_equal(v.numpy(), v2.numpy())
-    with pytest.raises(ValueError, match="observation size"):
-        big = HazardSearchParallelEnv(HazardSearchConfig())
-        big_obs, _ = big.reset(seed=0)
+    # the observation does not depend on the world: another world runs (with a warning);
+    # another sensor radius changes the egocentric rasters and raises
+    big = HazardSearchParallelEnv(HazardSearchConfig())
+    big_obs, _ = big.reset(seed=0)
+    with pytest.warns(UserWarning, match="width"):
         policy.act({a: big.view(a) for a in big_obs}, big_obs)
+    with pytest.raises(ValueError, match="observation size"):
+        odd = HazardSearchParallelEnv(policy.config.replace(sensor_radius=4.0))
+        odd_obs, _ = odd.reset(seed=0)
+        policy.act({a: odd.view(a) for a in odd_obs}, odd_obs)
 
 
 def test_evaluate_rllib_policy_and_the_ray_backend_agree_with_the_process_pool(trained,
