@@ -299,3 +299,46 @@ def test_the_checkers_pass_on_the_factored_belief():
     frame = hazard_search_v0.parallel_env(**kw, render_mode="rgb_array")
     frame.reset(seed=0)
     assert frame.render().ndim == 3
+
+
+@pytest.mark.parametrize("method", ["sn", "full", "ff", "fi", "pw"])
+def test_every_method_gradient_matches_finite_differences(method):
+    """The controller's gradient on the factored belief is the derivative of the objective of
+    its method (robots 6 m apart: target footprints overlap, hazard cells are not shared, so
+    the clique information is exact)."""
+    from hazard_search_env import factored_mi
+    from hazard_search_env.factored import _union
+
+    cfg = HazardSearchConfig(belief="factored", width=30.0, height=30.0, n_robots=3)
+    b = FactoredBelief(cfg)
+    rng = np.random.default_rng(5)
+    b.set_occupancy(p=rng.uniform(0.0, 0.3, b.n_target_cells),
+                    r=rng.uniform(0.0, 0.2, len(b.hazard_bounds)))
+    q = np.array([[12.3, 14.1], [18.2, 15.0], [13.0, 20.4]])
+    g, _ = b.information_gradient(q, method)
+    kw = {"p_fp": cfg.p_fp, "p_f": cfg.p_f}
+
+    def objective(q_):
+        tc, mu, _ = _union(b.target_rows(q_, gradient=True))
+        hc, al, _ = _union(b.hazard_rows(q_, gradient=True))
+        assert not factored_mi.shared_hazard_robots(al)
+        p, r = b.p[tc], b.r[hc]
+        if method == "sn":
+            return factored_mi.clique_information(p, r, mu[:1], al[:1], **kw)
+        if method == "pw":
+            total = factored_mi.clique_information(p, r, mu[:1], al[:1], **kw)
+            for j in (1, 2):
+                z = np.zeros((2, mu.shape[1], 2))
+                zh = np.zeros((2, al.shape[1], 2))
+                total -= factored_mi.pair_correlation_and_gradient(
+                    p, r, mu[[0, j]], al[[0, j]], z, zh, **kw)[0]
+            return total
+        return factored_mi.clique_information(p, r, mu, al, **kw)
+
+    h = 1e-5
+    fd = np.zeros(2)
+    for axis in (0, 1):
+        dq = np.zeros_like(q)
+        dq[0, axis] = h
+        fd[axis] = (objective(q + dq) - objective(q - dq)) / (2 * h)
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-8)
