@@ -19,6 +19,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
                  "evaluate policies on the same seeds (results.csv, results.md, plots in "
                  "out/eval/)"),
     "train-ppo": ("baselines.train_ppo", "train a parameter-shared PPO policy (SB3; out/ppo/)"),
+    "imitate": ("baselines.imitate",
+                "learn a decentralized policy by imitating the reference: dataset, behaviour "
+                "cloning, DAgger (out/learned/)"),
     "train-rllib": ("baselines.train_rllib",
                     "train multi-agent PPO with Ray RLlib, locally or on a cluster "
                     "(rllib extra; out/rllib/)"),

@@ -33,6 +33,8 @@ POLICY_SPECS = {
     "lawnmower[:SPACING]": "each robot sweeps its strip in lanes SPACING m apart (default: "
                            "2 sigma of the sensor model)",
     "ppo:DIR": "a PPO model saved by train-ppo (e.g. ppo:models/ppo_default)",
+    "learned:DIR": "a decentralized deep-set policy trained by imitate (e.g. "
+                   "learned:models/learned_default)",
     "rllib:DIR": "an RLlib checkpoint written by train-rllib (needs the rllib extra)",
     "package.module:ClassName": "your own policy class, built without arguments, with "
                                 "reset(seed) and act(views, observations)",
@@ -60,7 +62,7 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
         return super()._get_help_string(action)
 
 
-BUILTIN = ("mi_gradient", "random", "lawnmower", "ppo", "rllib")
+BUILTIN = ("mi_gradient", "random", "lawnmower", "ppo", "learned", "rllib")
 
 
 def _user_policy(spec: str):
@@ -98,7 +100,8 @@ def _user_policy(spec: str):
 def make_policy(spec: str):
     """Build a policy from a spec (:data:`POLICY_SPECS`): ``mi_gradient[:ff|full|sn|pw|fi]``
     (without a method: the config's ``approximation``), ``random``, ``lawnmower[:SPACING]``,
-    ``ppo:DIR`` (a model saved by ``baselines.train_ppo``), ``rllib:DIR`` (a checkpoint of
+    ``ppo:DIR`` (a model saved by ``baselines.train_ppo``), ``learned:DIR`` (a model saved by
+    ``baselines.imitate``), ``rllib:DIR`` (a checkpoint of
     ``baselines.train_rllib``) or ``package.module:ClassName`` (a class of yours built without
     arguments that implements the policy interface of :mod:`agents.base`)."""
     name, sep, param = spec.partition(":")
@@ -123,6 +126,12 @@ def make_policy(spec: str):
         if not param:
             raise ValueError("ppo needs a model directory: ppo:DIR")
         return PPOPolicy.load(param)
+    if name == "learned":
+        from agents.learned import LearnedPolicy
+
+        if not param:
+            raise ValueError("learned needs a model directory: learned:DIR")
+        return LearnedPolicy.load(param)
     if name == "rllib":
         if not param:
             raise ValueError("rllib needs a training directory or checkpoint: rllib:DIR")
@@ -141,6 +150,10 @@ def check_policy_spec(spec: str) -> None:
     if name == "ppo":
         if not param or not Path(param).is_dir():
             raise ValueError(f"policy {spec!r}: no PPO model directory {param!r}")
+    elif name == "learned":
+        if not param or not (Path(param) / "weights.pt").is_file():
+            raise ValueError(f"policy {spec!r}: no learned model directory {param!r} (with "
+                             "weights.pt)")
     elif name == "rllib":
         from agents.rllib import module_path
 

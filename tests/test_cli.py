@@ -34,8 +34,8 @@ def test_console_script_is_declared_and_resolves():
 def test_help_lists_every_subcommand_and_its_module(capsys):
     assert cli.main(["--help"]) == 0
     text = capsys.readouterr().out
-    for name in ("demo", "evaluate", "train-ppo", "train-rllib", "compare-approximations",
-                 "compare-refinement", "bench"):
+    for name in ("demo", "evaluate", "train-ppo", "train-rllib", "imitate",
+                 "compare-approximations", "compare-refinement", "bench"):
         assert re.search(rf"^  {re.escape(name)}\s", text, re.M), name
     for module, _ in cli.COMMANDS.values():
         if module != "benchmarks":
@@ -49,7 +49,7 @@ def test_unknown_subcommand_is_named(capsys):
     assert "unknown benchmark 'gpu'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("cmd", ["demo", "evaluate", "train-ppo", "train-rllib",
+@pytest.mark.parametrize("cmd", ["demo", "evaluate", "train-ppo", "train-rllib", "imitate",
                                  "compare-approximations", "compare-refinement",
                                  "bench env", "bench filters", "bench information"])
 def test_every_subcommand_has_help_with_its_outputs(cmd, capsys):
@@ -148,6 +148,8 @@ def test_user_policy_class_from_the_command_line(tmp_path, monkeypatch):
     ("lawnmower:-1", "spacing must be > 0 m"),
     ("mi_gradient:bogus", "got 'bogus'"),
     ("ppo:/no/such/dir", "no PPO model directory"),
+    ("learned:/no/such/dir", "no learned model directory"),
+    ("learned:", "no learned model directory"),
     ("rllib:/no/such/dir", "no RLlib module"),
 ])
 def test_bad_policy_specs_are_named(spec, match, tmp_path, monkeypatch):

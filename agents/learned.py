@@ -1,0 +1,171 @@
+"""A decentralized, permutation-invariant learned policy (trained by imitation of the reference).
+
+Each robot acts from its own view and observation only: the features of
+:mod:`agents.learned_features` (the env's observation, an egocentric entropy raster and a few
+local vector features of its own belief) and one row per robot it knows of (within ``R_c``),
+pooled by the deep set of :mod:`agents.learned_net`.  Nothing depends on the team size or the
+world size, so one model runs with 1 to 64 robots and in every scenario.  The action is the unit
+vector along the network's output (the reference's actions are unit vectors ``g / |g|``).
+
+A model lives in a directory (:meth:`LearnedPolicy.save`, :meth:`LearnedPolicy.load`):
+
+=======================  ========================================================================
+file                     content
+=======================  ========================================================================
+``config.json``          the :class:`~hazard_search_env.config.HazardSearchConfig` it was trained
+                         on
+``net.json``             the network's sizes (``self_dim``, ``nbr_dim``, widths, clip)
+``weights.pt``           the network's ``state_dict`` (torch)
+``normalization.npz``    ``mean`` and ``std`` of the self features (training data; applied frozen)
+``meta.json``            the training report (commands, seeds, labels, wall time, curves), optional
+=======================  ========================================================================
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hazard_search_env.config import HazardSearchConfig
+
+from .base import check_trained_config, views_for
+from .learned_features import NEIGHBOUR_DIM, FeatureExtractor
+from .learned_net import DeepSetPolicyNet, NumpyForward
+
+__all__ = ["LearnedPolicy", "batch_arrays", "batch_inputs", "unit_actions", "CONFIG_FILE",
+           "NET_FILE", "WEIGHTS_FILE", "NORM_FILE", "META_FILE"]
+
+CONFIG_FILE = "config.json"
+NET_FILE = "net.json"
+WEIGHTS_FILE = "weights.pt"
+NORM_FILE = "normalization.npz"
+META_FILE = "meta.json"
+
+
+def batch_arrays(selfs: list[np.ndarray], nbrs: list[np.ndarray]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stack self vectors and pad the neighbour rows: ``x (B, D)``, ``nbr (B, K, F)``,
+    ``mask (B, K)`` with ``K`` the largest neighbour count (numpy)."""
+    k = max((len(n) for n in nbrs), default=0)
+    nbr = np.zeros((len(nbrs), k, NEIGHBOUR_DIM), dtype=np.float32)
+    mask = np.zeros((len(nbrs), k), dtype=bool)
+    for i, n in enumerate(nbrs):
+        nbr[i, :len(n)] = n
+        mask[i, :len(n)] = True
+    return np.stack(selfs).astype(np.float32), nbr, mask
+
+
+def batch_inputs(selfs: list[np.ndarray], nbrs: list[np.ndarray]
+                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`batch_arrays` as torch tensors."""
+    return tuple(torch.from_numpy(a) for a in batch_arrays(selfs, nbrs))
+
+
+def unit_actions(out: np.ndarray) -> np.ndarray:
+    """Rows of ``out`` scaled to unit length (zero rows stay zero), ``float32``."""
+    n = np.linalg.norm(out, axis=1, keepdims=True)
+    return (out / np.maximum(n, 1e-6)).astype(np.float32)
+
+
+class LearnedPolicy:
+    """The network of :mod:`agents.learned_net` as a policy of :mod:`agents.base`.
+
+    Parameters
+    ----------
+    net : the trained network (its normalization set).
+    config : the env config it was trained on (for the check of :func:`check_trained_config`).
+    name : the policy's name in results.
+    """
+
+    def __init__(self, net: DeepSetPolicyNet, config: HazardSearchConfig | None = None,
+                 name: str = "learned") -> None:
+        self.net = net.eval()
+        self.fast = NumpyForward(self.net)
+        self.config = config
+        self.name = name
+        self.features = FeatureExtractor()
+        self._checked: set[HazardSearchConfig] = set()
+
+    # ---- the policy interface
+    def reset(self, seed: int | None = None) -> None:  # memoryless and deterministic
+        pass
+
+    def inputs(self, views: Mapping, observations: dict[str, np.ndarray], agents: list[str]
+               ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The self vectors and neighbour rows of ``agents``."""
+        selfs, nbrs = [], []
+        for a in agents:
+            s, n = self.features(views[a], observations[a])
+            selfs.append(s)
+            nbrs.append(n)
+        return selfs, nbrs
+
+    def predict(self, selfs: list[np.ndarray], nbrs: list[np.ndarray]) -> np.ndarray:
+        """The network's raw outputs ``(B, 2)`` for prepared inputs (the numpy forward pass
+        of :class:`~agents.learned_net.NumpyForward`; :meth:`predict_torch` is the same in
+        torch)."""
+        return self.fast(*batch_arrays(selfs, nbrs))
+
+    def predict_torch(self, selfs: list[np.ndarray], nbrs: list[np.ndarray]) -> np.ndarray:
+        """:meth:`predict` through the torch module."""
+        x, nbr, mask = batch_inputs(selfs, nbrs)
+        with torch.inference_mode():
+            return self.net(x, nbr, mask).numpy()
+
+    def act(self, views, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Unit actions for every agent in ``observations`` from its own view."""
+        agents = list(observations)
+        if not agents:
+            return {}
+        views = views_for(views, observations)
+        selfs, nbrs = self.inputs(views, observations, agents)
+        check_trained_config(self.name, views, selfs[0].shape[0], self.net.self_dim,
+                             self.config, self._checked)
+        acts = unit_actions(self.predict(selfs, nbrs))
+        return {a: acts[i] for i, a in enumerate(agents)}
+
+    # ---- saving and loading
+    def save(self, path: str | Path, meta: dict | None = None) -> Path:
+        """Write the model directory (see the module docstring)."""
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        net = self.net
+        spec = {"self_dim": net.self_dim, "nbr_dim": net.nbr_dim,
+                "hidden": [m.out_features for m in net.f if isinstance(m, torch.nn.Linear)],
+                "nbr_hidden": [m.out_features for m in net.g if isinstance(m, torch.nn.Linear)],
+                "head_hidden": net.head[0].out_features, "clip": net.clip}
+        (path / NET_FILE).write_text(json.dumps(spec, indent=2) + "\n")
+        torch.save(net.state_dict(), path / WEIGHTS_FILE)
+        np.savez(path / NORM_FILE, mean=net.mean.numpy(), std=net.std.numpy())
+        if self.config is not None:
+            (path / CONFIG_FILE).write_text(json.dumps(self.config.to_dict(), indent=2) + "\n")
+        if meta is not None:
+            (path / META_FILE).write_text(json.dumps(meta, indent=2, default=str) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, threads: int | None = 1) -> LearnedPolicy:
+        """Load a model directory written by :meth:`save`; ``threads`` sets
+        ``torch.set_num_threads`` (default 1; ``None`` leaves it alone)."""
+        path = Path(path)
+        if not (path / WEIGHTS_FILE).exists() or not (path / NET_FILE).exists():
+            raise FileNotFoundError(f"no {WEIGHTS_FILE}/{NET_FILE} in {path}; train one with "
+                                    "`python -m baselines.imitate --out DIR`")
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        spec = json.loads((path / NET_FILE).read_text())
+        net = DeepSetPolicyNet(spec["self_dim"], spec["nbr_dim"], tuple(spec["hidden"]),
+                               tuple(spec["nbr_hidden"]), spec["head_hidden"], spec["clip"])
+        net.load_state_dict(torch.load(path / WEIGHTS_FILE, map_location="cpu",
+                                       weights_only=True))
+        if (path / NORM_FILE).exists():
+            with np.load(path / NORM_FILE) as z:
+                net.set_normalization(z["mean"], z["std"])
+        config = None
+        if (path / CONFIG_FILE).exists():
+            config = HazardSearchConfig.from_dict(json.loads((path / CONFIG_FILE).read_text()))
+        return cls(net, config=config, name=f"learned:{path}")

@@ -1,0 +1,208 @@
+"""The learned (imitation) policy: invariances, team and world sizes, saving, determinism, and
+the dataset -> behaviour cloning -> DAgger -> evaluate pipeline on a tiny config."""
+
+import csv
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from agents.base import Policy  # noqa: E402
+from agents.learned import LearnedPolicy, batch_arrays, batch_inputs  # noqa: E402
+from agents.learned_features import NEIGHBOUR_DIM, FeatureExtractor, self_size  # noqa: E402
+from agents.learned_net import DeepSetPolicyNet  # noqa: E402
+from baselines import evaluate, imitate  # noqa: E402
+from baselines.behaviour_cloning import TrainSettings, reflection, split_by_seed, train  # noqa: E402
+from baselines.common import check_policy_spec, make_policy  # noqa: E402
+from baselines.evaluate import QUICK  # noqa: E402
+from baselines.imitation_data import concat, load_dataset, rollout, save_dataset  # noqa: E402
+from hazard_search_env.config import HazardSearchConfig  # noqa: E402
+from hazard_search_env.env import HazardSearchParallelEnv  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+def _policy(config: HazardSearchConfig, seed: int = 0) -> LearnedPolicy:
+    torch.manual_seed(seed)
+    net = DeepSetPolicyNet(self_size(config), NEIGHBOUR_DIM, (32, 32), (16, 16), 16)
+    rng = np.random.default_rng(seed)
+    net.set_normalization(rng.normal(0, 0.1, self_size(config)),
+                          rng.uniform(0.5, 2.0, self_size(config)))
+    return LearnedPolicy(net, config=config)
+
+
+def _inputs(rng, b=3, k=5, d=40):
+    x = rng.normal(size=(b, d)).astype(np.float32)
+    nbr = rng.normal(size=(b, k, NEIGHBOUR_DIM)).astype(np.float32)
+    mask = np.ones((b, k), dtype=bool)
+    mask[1, 3:] = False
+    mask[2, :] = False
+    return x, nbr, mask
+
+
+def test_outputs_do_not_depend_on_the_neighbour_order_nor_on_padding():
+    rng = np.random.default_rng(0)
+    net = DeepSetPolicyNet(40, NEIGHBOUR_DIM, (32, 32), (16, 16), 16).eval()
+    x, nbr, mask = _inputs(rng)
+    pol = LearnedPolicy(net)
+    with torch.no_grad():
+        ref = net(*map(torch.from_numpy, (x, nbr, mask))).numpy()
+    for _ in range(5):
+        perm = rng.permutation(nbr.shape[1])
+        with torch.no_grad():
+            out = net(*map(torch.from_numpy, (x, nbr[:, perm], mask[:, perm]))).numpy()
+        np.testing.assert_allclose(out, ref, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(pol.fast(x, nbr[:, perm], mask[:, perm]), ref, atol=1e-5)
+    padded = np.concatenate([nbr, rng.normal(size=(3, 2, NEIGHBOUR_DIM)).astype(np.float32)], 1)
+    pmask = np.concatenate([mask, np.zeros((3, 2), bool)], 1)
+    with torch.no_grad():
+        out = net(*map(torch.from_numpy, (x, padded, pmask))).numpy()
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-6)
+    # no neighbour at all: the same as a row whose mask is all False
+    with torch.no_grad():
+        none = net(torch.from_numpy(x[2:]), torch.zeros(1, 0, NEIGHBOUR_DIM),
+                   torch.zeros(1, 0, dtype=torch.bool)).numpy()
+    np.testing.assert_allclose(none, ref[2:], atol=1e-6)
+
+
+def test_policy_actions_are_invariant_to_the_order_of_the_views_neighbours():
+    cfg = HazardSearchConfig(n_robots=5)
+    env = HazardSearchParallelEnv(cfg)
+    obs, _ = env.reset(seed=10000)
+    pol = _policy(cfg)
+    fx = FeatureExtractor()
+    views = {a: env.view(a) for a in obs}
+    selfs, nbrs = zip(*(fx(views[a], obs[a]) for a in obs), strict=True)
+    rng = np.random.default_rng(1)
+    shuffled = [n[rng.permutation(len(n))] for n in nbrs]
+    assert any(len(n) > 1 for n in nbrs)
+    np.testing.assert_allclose(pol.predict(list(selfs), shuffled), pol.predict(list(selfs),
+                               list(nbrs)), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(pol.predict_torch(list(selfs), shuffled),
+                               pol.predict(list(selfs), list(nbrs)), atol=1e-5)
+
+
+@pytest.mark.parametrize("overrides", [{"n_robots": 1}, {"n_robots": 2}, {"n_robots": 8},
+                                       {"width": 30.0, "height": 24.0, "n_robots": 3}])
+def test_runs_with_any_team_size_and_world(overrides):
+    trained = HazardSearchConfig()
+    pol = _policy(trained)
+    assert isinstance(pol, Policy)
+    env = HazardSearchParallelEnv(HazardSearchConfig(**overrides, max_cycles=4))
+    obs, _ = env.reset(seed=10001)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # another world size warns (OBS_FIELDS)
+        while env.agents:
+            acts = pol.act({a: env.view(a) for a in obs}, obs)
+            assert set(acts) == set(obs)
+            for a in acts.values():
+                assert a.shape == (2,) and a.dtype == np.float32
+                assert np.linalg.norm(a) == pytest.approx(1.0, abs=1e-5)
+            obs, *_ = env.step(acts)
+    assert len(pol.features(env.view("robot_0"), obs["robot_0"])[0]) == self_size(trained)
+
+
+def test_save_and_load_round_trip(tmp_path):
+    cfg = HazardSearchConfig(**QUICK)
+    pol = _policy(cfg, seed=3)
+    pol.save(tmp_path, meta={"note": "test"})
+    back = LearnedPolicy.load(tmp_path)
+    assert back.config == cfg
+    assert json.loads((tmp_path / "meta.json").read_text())["note"] == "test"
+    rng = np.random.default_rng(2)
+    selfs = [rng.normal(size=self_size(cfg)).astype(np.float32) for _ in range(3)]
+    nbrs = [rng.normal(size=(k, NEIGHBOUR_DIM)).astype(np.float32) for k in (0, 1, 2)]
+    np.testing.assert_array_equal(back.predict(selfs, nbrs), pol.predict(selfs, nbrs))
+    for k, v in pol.net.state_dict().items():
+        assert torch.equal(v, back.net.state_dict()[k]), k
+    with pytest.raises(FileNotFoundError, match="weights.pt"):
+        LearnedPolicy.load(tmp_path / "nothing")
+
+
+def test_observation_size_mismatch_is_refused():
+    pol = _policy(HazardSearchConfig())
+    env = HazardSearchParallelEnv(HazardSearchConfig(sensor_radius=4.0, max_cycles=2))
+    obs, _ = env.reset(seed=10002)
+    with pytest.raises(ValueError, match="observation size"):
+        pol.act({a: env.view(a) for a in obs}, obs)
+
+
+def test_reflection_is_an_involution_of_the_features():
+    cfg = HazardSearchConfig()
+    perm, nbr_perm = reflection(cfg)
+    assert sorted(perm) == list(range(self_size(cfg)))
+    np.testing.assert_array_equal(perm[perm], np.arange(len(perm)))
+    np.testing.assert_array_equal(nbr_perm[nbr_perm], np.arange(NEIGHBOUR_DIM))
+
+
+@pytest.fixture(scope="module")
+def tiny_data():
+    cfg = HazardSearchConfig(**QUICK, max_cycles=6)
+    parts = [rollout(cfg, s)[0] for s in (10000, 10001, 10002)]
+    return cfg, concat(parts)
+
+
+def test_dataset_holds_inputs_and_reference_labels(tiny_data, tmp_path):
+    cfg, data = tiny_data
+    assert data["x"].shape == (3 * 6 * cfg.n_robots, self_size(cfg))
+    assert data["nbr"].shape[1:] == (cfg.n_robots - 1, NEIGHBOUR_DIM)
+    norms = np.linalg.norm(data["y"], axis=1)
+    assert np.all(norms <= 1 + 1e-5) and np.mean(norms > 0.99) > 0.5  # g / (|g| + eps)
+    path = save_dataset(tmp_path / "d.npz", data, cfg)
+    back = load_dataset(path)
+    for k in data:
+        np.testing.assert_array_equal(back[k], data[k])
+    assert HazardSearchConfig.from_dict(json.loads((tmp_path / "config.json").read_text())) == cfg
+    tr, va = split_by_seed(data, 0.34, 0)
+    assert set(data["seed"][tr]).isdisjoint(set(data["seed"][va])) and len(va)
+
+
+def test_training_is_deterministic_on_one_thread(tiny_data):
+    cfg, data = tiny_data
+    tr, va = split_by_seed(data, 0.34, 0)
+    settings = dict(epochs=2, batch_size=16, hidden=(32, 32), nbr_hidden=(8, 8), head_hidden=16)
+    a, curve_a = train(data, cfg, TrainSettings(**settings), tr, va)
+    b, curve_b = train(data, cfg, TrainSettings(**settings), tr, va)
+    for k, v in a.state_dict().items():
+        assert torch.equal(v, b.state_dict()[k]), k
+    assert [c["train_loss"] for c in curve_a] == [c["train_loss"] for c in curve_b]
+    c, _ = train(data, cfg, TrainSettings(**settings, seed=1), tr, va)
+    assert not torch.equal(a.head[2].weight, c.head[2].weight)
+
+
+def test_batch_inputs_pads_neighbours():
+    x, nbr, mask = batch_inputs([np.zeros(3), np.ones(3)], [np.zeros((0, 4)), np.ones((2, 4))])
+    assert nbr.shape == (2, 2, 4) and mask.tolist() == [[False, False], [True, True]]
+    assert batch_arrays([np.zeros(3)], [np.zeros((0, 4))])[1].shape == (1, 0, 4)
+
+
+def test_imitate_end_to_end_then_evaluate_and_make_policy(tmp_path):
+    out = tmp_path / "model"
+    pol = imitate.main(["--quick", "--out", str(out)])
+    for name in ("config.json", "net.json", "weights.pt", "normalization.npz", "meta.json",
+                 "curves.csv", "rounds.csv", "learning_curve.png", "data/round_0.npz",
+                 "data/round_1.npz", "data/config.json"):
+        assert (out / name).stat().st_size > 0, name
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["reference_labels"] == sum(meta["labels_per_round"]) > 0
+    assert len(meta["rounds"]) == 2 and all(s >= 10000 for s in meta["expert_seeds"])
+    with open(out / "rounds.csv") as fh:
+        rounds = list(csv.DictReader(fh))
+    assert [int(r["round"]) for r in rounds] == [0, 1]
+    d1 = load_dataset(out / "data" / "round_1.npz")
+    assert set(d1["round"].tolist()) == {1}
+    loaded = make_policy(f"learned:{out}")
+    assert isinstance(loaded, LearnedPolicy)
+    check_policy_spec(f"learned:{out}")
+    with pytest.raises(ValueError, match="no learned model directory"):
+        check_policy_spec(f"learned:{tmp_path / 'missing'}")
+    np.testing.assert_array_equal(loaded.net.head[2].weight.detach().numpy(),
+                                  pol.net.head[2].weight.detach().numpy())
+    rows = evaluate.main(["--quick", "--policies", f"learned:{out},random", "--out",
+                          str(tmp_path / "eval"), "--workers", "1"])
+    learned = [r for r in rows if r["policy"].startswith("learned:")]
+    assert len(learned) == 2 and all(0.0 <= r["final_ospa"] <= 10.0 for r in learned)
+    assert all(r["act_seconds"] >= 0 for r in learned)
