@@ -82,6 +82,13 @@ def _dh(p: np.ndarray) -> np.ndarray:
     return np.log1p(-p) - np.log(p)
 
 
+def _h_dh(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_h` and :func:`_dh` of the same ``p`` from one pair of logarithms."""
+    p = _clip01(p)
+    lp, l1p = np.log(p), np.log1p(-p)
+    return -(p * lp + (1.0 - p) * l1p), l1p - lp
+
+
 def _unit_log(g: np.ndarray, floor: float) -> tuple[tuple[float, float], float]:
     """The unit direction of a 2-vector (zero for zero) and ``log(floor + |g|)``."""
     x, y = float(g[0]), float(g[1])
@@ -118,6 +125,7 @@ class FeatureExtractor:
     def __init__(self) -> None:
         self._layouts: dict[HazardSearchConfig, ObservationLayout] = {}
         self._kernels: dict[tuple, tuple] = {}
+        self._edges: dict[int, np.ndarray] = {}
 
     def layout(self, config: HazardSearchConfig) -> ObservationLayout:
         lay = self._layouts.get(config)
@@ -154,10 +162,37 @@ class FeatureExtractor:
     def neighbours(self, view: RobotView) -> np.ndarray:
         """``(k, NEIGHBOUR_DIM)`` rows, one per robot the view knows of."""
         cfg = view.config
-        off = np.asarray(view.neighbor_offsets, dtype=np.float64).reshape(-1, 2)
-        d = np.hypot(off[:, 0], off[:, 1])[:, None]
-        return np.hstack([off / cfg.comm_radius, d / cfg.comm_radius,
-                          d / (2.0 * cfg.sensor_radius)]).astype(np.float32)
+        off = np.asarray(view.neighbor_positions, dtype=np.float64).reshape(-1, 2) - view.position
+        out = np.empty((off.shape[0], NEIGHBOUR_DIM), dtype=np.float32)
+        d = np.hypot(off[:, 0], off[:, 1])
+        out[:, :2] = off / cfg.comm_radius
+        out[:, 2] = d / cfg.comm_radius
+        out[:, 3] = d / (2.0 * cfg.sensor_radius)
+        return out
+
+    def ego_spread(self, lay: ObservationLayout, q: np.ndarray, bounds: np.ndarray,
+                   values: np.ndarray) -> np.ndarray:
+        """``values`` per leaf spread over the egocentric pixels around ``q`` (per unit area,
+        times the pixel's overlap), equal to ``lay.ego_grid(q).spread(bounds, values)`` up to
+        rounding, without building the grid."""
+        res = lay.resolution
+        lo = self._ego_edges(lay)
+        x0, y0 = lo + q[0], lo + q[1]
+        ox = np.minimum(x0[:, None] + res, bounds[None, :, 2]) - np.maximum(x0[:, None],
+                                                                           bounds[None, :, 0])
+        oy = np.minimum(y0[:, None] + res, bounds[None, :, 3]) - np.maximum(y0[:, None],
+                                                                           bounds[None, :, 1])
+        np.maximum(ox, 0.0, out=ox)
+        np.maximum(oy, 0.0, out=oy)
+        area = (bounds[:, 2] - bounds[:, 0]) * (bounds[:, 3] - bounds[:, 1])
+        return ((ox * (values / area)) @ oy.T).ravel()
+
+    def _ego_edges(self, lay: ObservationLayout) -> np.ndarray:
+        got = self._edges.get(id(lay))
+        if got is None:
+            got = self._edges[id(lay)] = (np.arange(lay.ego_pixels) * lay.resolution
+                                          - lay.ego_extent)
+        return got
 
     def self_features(self, view: RobotView, obs: np.ndarray) -> np.ndarray:
         """The ``self`` vector of the module docstring, ``float32``."""
@@ -167,39 +202,42 @@ class FeatureExtractor:
         q = np.asarray(view.position, dtype=np.float64)
         lay = self.layout(cfg)
         phi = np.asarray(b.target_occupancy(), dtype=np.float64)
-        h = _h(phi)
-        bounds = b.target_bounds
-        ego_h = lay.ego_grid(q).spread(bounds, h)
+        h, _ = _h_dh(phi)
+        ego_h = self.ego_spread(lay, q, b.target_bounds, h)
 
         sl = lay.channels
         rho_t = np.minimum(np.maximum(obs[sl["ego_targets"].slice].astype(np.float64), 0.0),
                            1.0)
         psi = obs[sl["ego_hazards"].slice].astype(np.float64)
         ks, dks, kh, dkh, h_ks, dh_ks = self.kernels(cfg)
-        pm = rho_t * ks
-        info = float(np.sum(_h(pm) - rho_t * h_ks))
-        u_info, l_info = _unit_log((rho_t * (_dh(pm) - dh_ks)) @ dks, 1e-6)
+        h_pm, dh_pm = _h_dh(rho_t * ks)
+        info = float(h_pm.sum() - rho_t @ h_ks)
+        u_info, l_info = _unit_log((rho_t * (dh_pm - dh_ks)) @ dks, 1e-6)
         seen = float(ego_h @ ks)
         u_seen, l_seen = _unit_log(ego_h @ dks, 1e-6)
-        rho = float(-np.log1p(-cfg.p_f) + psi @ kh)
+        rho = float(-math.log1p(-cfg.p_f) + psi @ kh)
         u_risk, l_risk = _unit_log(psi @ dkh, 1e-9)
 
         c = b.target_centers - q
         d = np.hypot(c[:, 0], c[:, 1])
         score = h / (d + cfg.sensor_radius)
         j = int(np.argmax(score))
-        to_best = c[j] / d[j] if d[j] > 1e-9 else (0.0, 0.0)
-        pull = (score / np.maximum(d, 1e-9))[:, None] * c
-        u_pull, _ = _unit_log(pull.sum(axis=0), 1e-9)
+        dj = float(d[j])
+        to_best = (float(c[j, 0]) / dj, float(c[j, 1]) / dj) if dj > 1e-9 else (0.0, 0.0)
+        u_pull, _ = _unit_log((score / np.maximum(d, 1e-9)) @ c, 1e-9)
 
-        extra = np.array([
-            np.log(1e-6 + info), *u_info, l_info,
-            np.log(1e-6 + seen), *u_seen, l_seen,
-            np.log(1e-9 + rho), *u_risk, l_risk,
-            *to_best, np.log(1e-9 + score[j]), d[j] / cfg.sensor_radius, *u_pull,
+        extra = [
+            math.log(1e-6 + info), *u_info, l_info,
+            math.log(1e-6 + seen), *u_seen, l_seen,
+            math.log(1e-9 + rho), *u_risk, l_risk,
+            *to_best, math.log(1e-9 + float(score[j])), dj / cfg.sensor_radius, *u_pull,
             float(h.max()), float(h.sum()) / 10.0, float(phi.sum()) / cfg.max_targets,
-        ])
-        return np.concatenate([obs, ego_h.astype(np.float32), extra.astype(np.float32)])
+        ]
+        out = np.empty(obs.size + ego_h.size + len(extra), dtype=np.float32)
+        out[:obs.size] = obs
+        out[obs.size:obs.size + ego_h.size] = ego_h
+        out[obs.size + ego_h.size:] = extra
+        return out
 
     def __call__(self, view: RobotView, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.self_features(view, obs), self.neighbours(view)

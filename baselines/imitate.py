@@ -102,6 +102,14 @@ def _progress(console: Console) -> Progress:
                     disable=not console.is_terminal)
 
 
+def _log_episode(console: Console, summary: dict) -> None:
+    """One line per episode where no progress bar is drawn (a log file)."""
+    if not console.is_terminal:
+        console.print(f"  seed {summary['seed']}: {summary['labels']} labels, final OSPA "
+                      f"{summary['final_ospa']:.2f} m, {summary['failures']} failures, learner "
+                      f"share {summary['learner_share']:.2f}")
+
+
 def collect(config: HazardSearchConfig, seeds: list[int], learner_dir: str | None, beta: float,
             round_: int, workers: int, console: Console) -> tuple[dict, list[dict]]:
     """Labelled episodes on ``seeds`` (in ``workers`` processes); the data and the summaries,
@@ -114,12 +122,14 @@ def collect(config: HazardSearchConfig, seeds: list[int], learner_dir: str | Non
             for i, job in enumerate(jobs):
                 results[i] = rollout_job(job)
                 prog.advance(task)
+                _log_episode(console, results[i][1])
         else:
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 futures = {pool.submit(rollout_job, job): i for i, job in enumerate(jobs)}
                 for fut in futures:
                     results[futures[fut]] = fut.result()
                     prog.advance(task)
+                    _log_episode(console, results[futures[fut]][1])
     return concat([r[0] for r in results]), [r[1] for r in results]
 
 

@@ -130,6 +130,25 @@ def test_observation_size_mismatch_is_refused():
         pol.act({a: env.view(a) for a in obs}, obs)
 
 
+def test_fast_ego_spread_equals_the_observation_raster_code():
+    env = HazardSearchParallelEnv(HazardSearchConfig(max_cycles=3))
+    obs, _ = env.reset(seed=10003)
+    fx = FeatureExtractor()
+    for _ in range(2):
+        obs, *_ = env.step({a: np.array([0.7, 0.3], np.float32) for a in obs})
+    for a in obs:
+        v = env.view(a)
+        lay = fx.layout(v.config)
+        vals = np.random.default_rng(0).random(v.belief.n_target_cells)
+        np.testing.assert_allclose(fx.ego_spread(lay, v.position, v.belief.target_bounds, vals),
+                                   lay.ego_grid(v.position).spread(v.belief.target_bounds, vals),
+                                   rtol=1e-12, atol=1e-15)
+        # the ego_targets channel is the same spread of the occupancies
+        np.testing.assert_allclose(
+            fx.ego_spread(lay, v.position, v.belief.target_bounds, v.belief.target_occupancy()),
+            obs[a][lay["ego_targets"].slice], rtol=1e-5, atol=1e-7)
+
+
 def test_reflection_is_an_involution_of_the_features():
     cfg = HazardSearchConfig()
     perm, nbr_perm = reflection(cfg)
