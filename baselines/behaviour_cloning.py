@@ -4,15 +4,17 @@ on one thread.
 The loss is the mean squared error between the network's 2-D output and the reference's action
 (a unit vector, or zero where its gradient vanished); the policy acts along the output's
 direction, so the reported metric is the cosine between output and label.  Validation holds out
-whole episodes (by seed).  With ``augment`` each batch reflects a random half of its samples
+whole episodes (by seed); by default the weights of the epoch with the best held-out cosine are
+kept.  With ``augment`` each batch reflects a random half of its samples
 across the world's diagonal ``x = y`` (rasters transposed, x and y of every vector swapped), a
 symmetry of square worlds whose base station lies on the diagonal (the default scenario).
 """
 
 from __future__ import annotations
 
+import copy
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -41,7 +43,8 @@ class TrainSettings:
     nbr_hidden: tuple[int, ...] = (64, 64)
     head_hidden: int = 128
     explore_weight: float = 1.0
-    log: list = field(default_factory=list)
+    #: keep the weights of the epoch with the best held-out cosine (else the last epoch's)
+    keep_best: bool = True
 
 
 def split_by_seed(data: dict, val_share: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -139,6 +142,7 @@ def train(data: dict, config: HazardSearchConfig, settings: TrainSettings,
     opt = torch.optim.Adam(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(settings.epochs, 1))
     curve = []
+    best: tuple[float, dict] | None = None
     n = len(train_idx)
     for epoch in range(settings.epochs):
         t0 = time.perf_counter()
@@ -166,5 +170,10 @@ def train(data: dict, config: HazardSearchConfig, settings: TrainSettings,
         curve.append(rec)
         if progress is not None:
             progress(rec)
+        score = rec["val_cos"]
+        if settings.keep_best and score == score and (best is None or score > best[0]):
+            best = (score, copy.deepcopy(net.state_dict()))
+    if best is not None:
+        net.load_state_dict(best[1])
     net.eval()
     return net, curve

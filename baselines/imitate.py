@@ -20,8 +20,9 @@ Example (what ``models/learned_default`` was trained with is in its ``meta.json`
 
 Writes into ``DIR``: the model (``config.json``, ``net.json``, ``weights.pt``,
 ``normalization.npz``, ``meta.json`` with the commands, seeds, label counts, wall times and
-curves), ``curves.csv`` (per epoch), ``rounds.csv`` (per round), ``learning_curve.png``, and
-``data/round_R.npz``.  ``--quick`` is a tiny run for tests.
+curves), ``curves.csv`` (per epoch), ``rounds.csv`` (per round), ``learning_curve.png``,
+``data/round_R.npz``, and each round's model in ``rounds/round_R/``.  ``--quick`` is a tiny run
+for tests.
 """
 
 from __future__ import annotations
@@ -63,8 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=HelpFormatter,
         epilog="writes into --out: config.json, net.json, weights.pt, normalization.npz, "
                "meta.json (the training report), curves.csv, rounds.csv, learning_curve.png, "
-               "data/round_R.npz (+ data/config.json); evaluate the model with `hazard-search "
-               "evaluate --policies learned:DIR`")
+               "data/round_R.npz (+ data/config.json), rounds/round_R/ (each round's model); "
+               "evaluate the model with `hazard-search evaluate --policies learned:DIR`")
     p.add_argument("--out", default="out/learned", help="output (model) directory")
     p.add_argument("--seed", type=int, default=10000,
                    help="first training seed and the torch seed (keep off 0..19 and 9000..9999)")
@@ -75,8 +76,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--beta0", type=float, default=0.5,
                    help="share of robot-steps the reference drives in round 1")
     p.add_argument("--beta-decay", type=float, default=0.5, help="beta's factor per round")
-    p.add_argument("--epochs", type=int, default=30, help="epochs of the first fit")
-    p.add_argument("--round-epochs", type=int, default=15, help="epochs after each round")
+    p.add_argument("--epochs", type=int, default=12, help="epochs of the first fit")
+    p.add_argument("--round-epochs", type=int, default=6, help="epochs after each round")
+    p.add_argument("--hidden", type=int, nargs="+", default=[256, 256],
+                   help="widths of the self MLP")
+    p.add_argument("--weight-decay", type=float, default=1e-5)
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--val-share", type=float, default=0.1, help="share of episodes held out")
@@ -204,7 +208,9 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
     t_start = time.perf_counter()
     symmetric = config.width == config.height and config.base_station[0] == config.base_station[1]
     settings = TrainSettings(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr,
-                             seed=args.seed, augment=symmetric and not args.no_augment)
+                             weight_decay=args.weight_decay, seed=args.seed,
+                             augment=symmetric and not args.no_augment,
+                             hidden=tuple(args.hidden))
     eval_seeds = [args.seed + EVAL_SEED_OFFSET + i for i in range(args.eval_seeds)]
 
     # 1. the reference's own episodes
@@ -238,6 +244,7 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
     net, _ = train(data, config, settings, train_idx, val_idx, progress=report)
     train_seconds = [time.perf_counter() - t0]
     policy = LearnedPolicy(net, config=config, name=f"learned:{out}")
+    policy.save(out / "rounds" / "round_0")
     ev = evaluate_learner(policy, config, eval_seeds)
     rounds.append({"round": 0, "beta": 1.0, "labels": labels[0], "first_epoch": 0,
                    "eval_final_ospa": ev["final_ospa"], "eval_failures": ev["failures"],
@@ -262,10 +269,11 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
         first = len(epochs)
         t0 = time.perf_counter()
         settings_r = TrainSettings(**{**settings.__dict__, "epochs": args.round_epochs,
-                                      "seed": args.seed + r, "log": []})
+                                      "seed": args.seed + r})
         net, _ = train(data, config, settings_r, train_idx, val_idx, net=net, progress=report)
         train_seconds.append(time.perf_counter() - t0)
         policy = LearnedPolicy(net, config=config, name=f"learned:{out}")
+        policy.save(out / "rounds" / f"round_{r}")
         ev = evaluate_learner(policy, config, eval_seeds)
         rounds.append({"round": r, "beta": beta, "labels": labels[-1], "first_epoch": first,
                        "eval_final_ospa": ev["final_ospa"], "eval_failures": ev["failures"],

@@ -203,7 +203,8 @@ def test_imitate_end_to_end_then_evaluate_and_make_policy(tmp_path):
     pol = imitate.main(["--quick", "--out", str(out)])
     for name in ("config.json", "net.json", "weights.pt", "normalization.npz", "meta.json",
                  "curves.csv", "rounds.csv", "learning_curve.png", "data/round_0.npz",
-                 "data/round_1.npz", "data/config.json"):
+                 "data/round_1.npz", "data/config.json", "rounds/round_0/weights.pt",
+                 "rounds/round_1/weights.pt"):
         assert (out / name).stat().st_size > 0, name
     meta = json.loads((out / "meta.json").read_text())
     assert meta["reference_labels"] == sum(meta["labels_per_round"]) > 0
