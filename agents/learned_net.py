@@ -57,6 +57,10 @@ class DeepSetPolicyNet(nn.Module):
 
     def forward(self, x: torch.Tensor, nbr: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """``x (B, self_dim)``, ``nbr (B, K, nbr_dim)``, ``mask (B, K)`` bool -> ``(B, 2)``."""
+        return self.head[2](self.hidden(x, nbr, mask))
+
+    def hidden(self, x: torch.Tensor, nbr: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """The head's hidden layer (after its ReLU), ``(B, head_hidden)``."""
         z = torch.clamp((x - self.mean) / self.std, -self.clip, self.clip)
         hs = self.f(z)
         m = mask.to(hs.dtype).unsqueeze(-1)  # (B, K, 1)
@@ -69,7 +73,7 @@ class DeepSetPolicyNet(nn.Module):
         else:
             width = self.head[0].in_features - hs.shape[1] - 1
             mean = mx = hs.new_zeros(hs.shape[0], width // 2)
-        return self.head(torch.cat([hs, mean, mx, torch.log1p(count)], dim=1))
+        return self.head[1](self.head[0](torch.cat([hs, mean, mx, torch.log1p(count)], dim=1)))
 
 
 class NumpyForward:

@@ -22,6 +22,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "imitate": ("baselines.imitate",
                 "learn a decentralized policy by imitating the reference: dataset, behaviour "
                 "cloning, DAgger (out/learned/)"),
+    "finetune-learned": ("baselines.finetune_learned",
+                         "PPO fine-tuning of a learned policy from its weights (out/learned_ft/)"),
     "train-rllib": ("baselines.train_rllib",
                     "train multi-agent PPO with Ray RLlib, locally or on a cluster "
                     "(rllib extra; out/rllib/)"),

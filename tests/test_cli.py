@@ -50,6 +50,7 @@ def test_unknown_subcommand_is_named(capsys):
 
 
 @pytest.mark.parametrize("cmd", ["demo", "evaluate", "train-ppo", "train-rllib", "imitate",
+                                 "finetune-learned",
                                  "compare-approximations", "compare-refinement",
                                  "bench env", "bench filters", "bench information"])
 def test_every_subcommand_has_help_with_its_outputs(cmd, capsys):

@@ -192,6 +192,42 @@ def test_training_is_deterministic_on_one_thread(tiny_data):
     assert not torch.equal(a.head[2].weight, c.head[2].weight)
 
 
+def test_finetune_starts_at_the_clone_and_saves_a_learned_dir(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from agents.learned_rl import FeatureObsEnv, init_from, policy_kwargs_for, split_flat, to_net
+    from agents.ppo import ParallelEnvVecEnv
+    from baselines import finetune_learned
+
+    cfg = HazardSearchConfig(**QUICK, max_cycles=8)
+    init = _policy(cfg, seed=4)
+    venv = ParallelEnvVecEnv([lambda: FeatureObsEnv(HazardSearchParallelEnv(cfg))])
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=16, device="cpu", seed=0,
+                policy_kwargs=policy_kwargs_for(init.net, cfg.n_robots - 1))
+    init_from(model, init.net)
+    venv.seed(10004)
+    flat = torch.from_numpy(venv.reset())
+    x, nbr, mask = split_flat(flat, self_size(cfg), cfg.n_robots - 1)
+    with torch.no_grad():
+        mean = model.policy.get_distribution(flat).distribution.mean
+        np.testing.assert_allclose(mean.numpy(), init.net(x, nbr, mask).numpy(), atol=1e-6)
+    for k, v in to_net(model).state_dict().items():
+        assert torch.equal(v, init.net.state_dict()[k]), k
+    env = HazardSearchParallelEnv(cfg)
+    obs, _ = env.reset(seed=10004)
+    s, n = FeatureExtractor()(env.view("robot_0"), obs["robot_0"])
+    np.testing.assert_array_equal(x[0].numpy(), s)
+    assert int(mask[0].sum()) == len(n)
+    init.save(tmp_path / "init")
+    pol = finetune_learned.main(["--init", str(tmp_path / "init"), "--out", str(tmp_path / "ft"),
+                                 "--total-timesteps", "32", "--n-steps", "16",
+                                 "--batch-size", "16", "--epochs", "1"])
+    back = make_policy(f"learned:{tmp_path / 'ft'}")
+    assert isinstance(back, LearnedPolicy) and isinstance(pol, LearnedPolicy)
+    assert (tmp_path / "ft" / "progress.csv").exists()
+
+
 def test_batch_inputs_pads_neighbours():
     x, nbr, mask = batch_inputs([np.zeros(3), np.ones(3)], [np.zeros((0, 4)), np.ones((2, 4))])
     assert nbr.shape == (2, 2, 4) and mask.tolist() == [[False, False], [True, True]]
