@@ -262,3 +262,17 @@ def test_imitate_end_to_end_then_evaluate_and_make_policy(tmp_path):
     learned = [r for r in rows if r["policy"].startswith("learned:")]
     assert len(learned) == 2 and all(0.0 <= r["final_ospa"] <= 10.0 for r in learned)
     assert all(r["act_seconds"] >= 0 for r in learned)
+
+
+def test_shipped_model_loads_and_acts():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "models" / "learned_default"
+    if not (root / "weights.pt").exists():
+        pytest.skip("no shipped model")
+    pol = make_policy(f"learned:{root}")
+    env = HazardSearchParallelEnv(HazardSearchConfig(max_cycles=200))
+    obs, _ = env.reset(seed=10005)
+    acts = pol.act({a: env.view(a) for a in obs}, obs)
+    assert all(np.linalg.norm(a) == pytest.approx(1.0, abs=1e-5) for a in acts.values())
+    assert sum(p.stat().st_size for p in root.iterdir()) < 5 * 2 ** 20
