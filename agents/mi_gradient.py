@@ -199,13 +199,18 @@ class MIGradientPolicy:
         Remember the planner's lattice, its ``alpha`` table, the weighted graphs (per hazard
         occupancy), the goal nodes and the sensor exposure between calls (default).  ``False``
         recomputes them at every call, with the same results.
+    planner : bool
+        Use the critical-point planner (default).  ``False`` is the paper's controller alone:
+        eq. 23 everywhere, so a robot at a critical point stays there (spec
+        ``mi_gradient[:METHOD]:noplanner``).
     """
 
     def __init__(self, method: str | None = None, grad_tol: float = 1e-4, mi_tol: float = 0.01,
                  resume_factor: float = 2.0, distance_weight: float = 0.02,
                  risk_weight: float = 20.0, resolved_entropy: float = 0.05,
                  planner_spacing: float = 1.0, max_clique_robots: int | None = 8,
-                 planner_max_side: int = 64, planner_cache: bool = True) -> None:
+                 planner_max_side: int = 64, planner_cache: bool = True,
+                 planner: bool = True) -> None:
         if method is not None and method not in information.METHODS:
             raise ValueError(f"method must be one of {information.METHODS}, got {method!r}")
         if max_clique_robots is not None and (
@@ -214,8 +219,13 @@ class MIGradientPolicy:
             raise ValueError("max_clique_robots must be an integer >= 1 or None, "
                              f"got {max_clique_robots!r}")
         self.max_clique_robots = None if max_clique_robots is None else int(max_clique_robots)
+        if not isinstance(planner, (bool, np.bool_)):
+            raise ValueError(f"planner must be a bool, got {planner!r}")
+        self.planner = bool(planner)
         self.method = method
         self.name = "mi_gradient" if method is None else f"mi_gradient:{method}"
+        if not self.planner:
+            self.name += ":noplanner"
         self.grad_tol = float(grad_tol)
         self.mi_tol = float(mi_tol)
         self.resume_factor = float(resume_factor)
@@ -414,7 +424,7 @@ class MIGradientPolicy:
             norm = float(np.linalg.norm(g))
             exploring = self.last_mode.get(agent) == "explore"
             tol = self.mi_tol * (self.resume_factor if exploring else 1.0)
-            if norm < self.grad_tol or mi_here < tol:
+            if self.planner and (norm < self.grad_tol or mi_here < tol):
                 a = self._fallback(view)
                 self.last_mode[agent] = "explore"
             else:

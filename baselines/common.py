@@ -27,8 +27,10 @@ __all__ = ["make_policy", "check_policy_spec", "policy_specs_help", "POLICY_SPEC
 
 #: The built-in policy specs, for ``--help`` texts and error messages.
 POLICY_SPECS = {
-    "mi_gradient[:ff|full|sn|pw|fi]": "the reference MI-gradient controller (default method: "
-                                      "the config's approximation, ff)",
+    "mi_gradient[:ff|full|sn|pw|fi][:noplanner]": "the reference MI-gradient controller "
+                                                  "(default method: the config's "
+                                                  "approximation, ff; noplanner: without its "
+                                                  "critical-point planner, as in the paper)",
     "random": "uniform random motion",
     "lawnmower[:SPACING]": "each robot sweeps its strip in lanes SPACING m apart (default: "
                            "2 sigma of the sensor model)",
@@ -106,7 +108,12 @@ def make_policy(spec: str):
     arguments that implements the policy interface of :mod:`agents.base`)."""
     name, sep, param = spec.partition(":")
     if name == "mi_gradient":
-        return MIGradientPolicy(param or None)
+        parts = param.split(":") if param else []
+        planner = "noplanner" not in parts
+        rest = [x for x in parts if x != "noplanner"]
+        if len(rest) > 1:
+            raise ValueError(f"policy {spec!r}: mi_gradient takes a method and/or noplanner")
+        return MIGradientPolicy(rest[0] if rest else None, planner=planner)
     if name == "random":
         return RandomPolicy()
     if name == "lawnmower":

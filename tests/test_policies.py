@@ -302,3 +302,23 @@ def test_planner_is_deterministic_and_caches_do_not_leak_across_episodes():
 def test_planner_parameters_are_validated(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         MIGradientPolicy(**kwargs)
+
+
+def test_the_reference_without_its_planner_is_the_paper_controller():
+    from baselines.common import make_policy
+    from hazard_search_env.control import direction
+
+    pol = make_policy("mi_gradient:ff:noplanner")
+    assert pol.name == "mi_gradient:ff:noplanner" and not pol.planner
+    assert make_policy("mi_gradient:noplanner").method is None
+    with pytest.raises(ValueError, match="method"):
+        make_policy("mi_gradient:ff:sn")
+    env = hazard_search_v0.parallel_env(n_robots=2, max_cycles=5)
+    obs, _ = env.reset(seed=0)
+    pol.reset(0)
+    views = {a: env.view(a) for a in obs}
+    acts = pol.act(views, obs)
+    for a, v in views.items():
+        g, _ = pol.gradient(v)
+        np.testing.assert_array_equal(acts[a], direction(g, v.config.epsilon).astype(np.float32))
+    assert set(pol.last_mode.values()) == {"gradient"}
