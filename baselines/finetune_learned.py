@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--total-timesteps", type=int, default=50_000, help="agent-steps")
     p.add_argument("--seed", type=int, default=10000)
     p.add_argument("--n-envs", type=int, default=1, help="env copies (robots per copy: slots)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes stepping the env copies (SubprocParallelVecEnv; 1: in "
+                        "process); at most --n-envs")
     p.add_argument("--n-steps", type=int, default=200, help="rollout steps per slot")
     p.add_argument("--lr", type=float, default=3e-5)
     p.add_argument("--epochs", type=int, default=4)
@@ -71,8 +74,13 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
         config = config.replace(**parse_overrides(args.config))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    venv = ParallelEnvVecEnv([lambda: FeatureObsEnv(HazardSearchParallelEnv(config))
-                              for _ in range(args.n_envs)], seed_offset=2_000_000)
+    fns = [lambda: FeatureObsEnv(HazardSearchParallelEnv(config)) for _ in range(args.n_envs)]
+    if args.workers > 1:  # the same slots and seeds, stepped in worker processes
+        from agents.subproc import SubprocParallelVecEnv
+
+        venv = SubprocParallelVecEnv(fns, seed_offset=2_000_000, workers=args.workers)
+    else:
+        venv = ParallelEnvVecEnv(fns, seed_offset=2_000_000)
     venv = VecNormalize(VecMonitor(venv), norm_obs=False, norm_reward=True, gamma=0.99)
     k = max(config.n_robots - 1, 0)
     model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size,
@@ -83,6 +91,7 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
     model.set_logger(configure(str(out), ["csv"]))
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.total_timesteps, progress_bar=False)
+    venv.close()
     policy = LearnedPolicy(to_net(model), config=config, name=f"learned:{out}")
     meta = {"command": "python -m baselines.finetune_learned " + " ".join(argv or []),
             "args": vars(args), "init": str(args.init), "agent_steps": model.num_timesteps,

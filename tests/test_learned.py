@@ -226,6 +226,11 @@ def test_finetune_starts_at_the_clone_and_saves_a_learned_dir(tmp_path):
     back = make_policy(f"learned:{tmp_path / 'ft'}")
     assert isinstance(back, LearnedPolicy) and isinstance(pol, LearnedPolicy)
     assert (tmp_path / "ft" / "progress.csv").exists()
+    # the same fine-tuning with its two env copies stepped in two worker processes
+    par = finetune_learned.main(["--init", str(tmp_path / "init"), "--out", str(tmp_path / "p"),
+                                 "--total-timesteps", "32", "--n-steps", "16", "--n-envs", "2",
+                                 "--workers", "2", "--batch-size", "16", "--epochs", "1"])
+    assert isinstance(par, LearnedPolicy) and (tmp_path / "p" / "progress.csv").exists()
 
 
 def test_batch_inputs_pads_neighbours():

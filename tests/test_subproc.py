@@ -1,0 +1,65 @@
+"""Subprocess rollouts give exactly the in-process vector env's trajectories."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.ppo import ParallelEnvVecEnv
+from agents.subproc import SubprocParallelVecEnv
+from hazard_search_env.env import HazardSearchParallelEnv
+
+SMALL = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
+             max_targets=2, max_hazards=1, hazard_cells=(4, 4), hazard_base_clearance=2.0,
+             max_cycles=7)
+
+
+def _make():
+    return HazardSearchParallelEnv(**SMALL)
+
+
+def _run(venv, steps=20):
+    venv.seed(3)
+    out = [venv.reset()]
+    rng = np.random.default_rng(0)
+    for _ in range(steps):  # crosses two episode ends (max_cycles=7)
+        venv.step_async(rng.uniform(-1, 1, (venv.num_envs, 2)).astype(np.float32))
+        obs, rew, done, infos = venv.step_wait()
+        out += [obs, rew, done]
+        out += [i["terminal_observation"] for i in infos if "terminal_observation" in i]
+    return out
+
+
+def test_subprocess_rollouts_equal_the_in_process_ones():
+    ref = ParallelEnvVecEnv([_make] * 3, seed_offset=5)
+    sub = SubprocParallelVecEnv([_make] * 3, seed_offset=5, workers=2)
+    try:
+        assert sub.num_envs == ref.num_envs == 6
+        assert sub.observation_space == ref.observation_space
+        a, b = _run(ref), _run(sub)
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+        assert sub.get_attr("possible_agents") == ref.get_attr("possible_agents")
+        assert sub.env_method("information_gain", 0, indices=[0, 5]) == \
+            ref.env_method("information_gain", 0, indices=[0, 5])
+    finally:
+        sub.close()
+        ref.close()
+
+
+def test_ppo_learns_on_subprocess_rollouts():
+    import pytest
+
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    sub = SubprocParallelVecEnv([_make] * 2, workers=2)
+    try:
+        model = PPO("MlpPolicy", sub, n_steps=16, batch_size=32, n_epochs=1, seed=0,
+                    device="cpu")
+        model.learn(total_timesteps=64)
+        assert model.num_timesteps >= 64
+    finally:
+        sub.close()
