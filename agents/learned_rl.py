@@ -23,7 +23,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from .learned_features import NEIGHBOUR_DIM, FeatureExtractor, self_size
 from .learned_net import DeepSetPolicyNet
 
-__all__ = ["FeatureObsEnv", "DeepSetExtractor", "init_from", "to_net", "split_flat"]
+__all__ = ["FeatureObsEnv", "DeepSetExtractor", "init_from", "to_net", "split_flat",
+           "add_clone_term", "CloneTermOptimizer"]
 
 
 class FeatureObsEnv:
@@ -141,3 +142,64 @@ def to_net(model) -> DeepSetPolicyNet:
         net.head[2].weight.copy_(model.policy.action_net.weight)
         net.head[2].bias.copy_(model.policy.action_net.bias)
     return net.eval()
+
+
+class CloneTermOptimizer:
+    """The policy's optimizer with a behaviour-cloning term added before every step.
+
+    PPO's ``train`` calls ``loss.backward()`` then ``optimizer.step()``; this wrapper's
+    ``step`` first adds the gradient of ``coef * mean_b |mu_theta(o_b) - mu_clone(o_b)|^2``
+    over the minibatch's observations (remembered by the policy's ``evaluate_actions``; added
+    after PPO's gradient clipping), where
+    ``mu`` is the action mean and ``mu_clone`` the frozen clone's output.  For Gaussian
+    policies of equal standard deviation ``sigma`` this is ``2 sigma^2 coef`` times
+    ``KL(pi_clone || pi_theta)``: it keeps PPO near the imitation policy it started from.
+    Every other call goes to the wrapped optimizer.
+    """
+
+    def __init__(self, policy, inner, clone: DeepSetPolicyNet, coef: float) -> None:
+        self.policy, self.inner, self.clone, self.coef = policy, inner, clone, float(coef)
+        self.last_obs: torch.Tensor | None = None
+        self.last_term = 0.0
+
+    def term(self, obs: torch.Tensor) -> torch.Tensor:
+        """The clone term on a batch of flat observations (differentiable in the policy)."""
+        ext = self.policy.features_extractor
+        with torch.no_grad():
+            target = self.clone(*split_flat(obs, ext.self_dim, ext.k))
+        mean = self.policy.get_distribution(obs).distribution.mean
+        return self.coef * ((mean - target) ** 2).sum(dim=1).mean()
+
+    def step(self, closure=None):
+        if self.coef > 0.0 and self.last_obs is not None:
+            t = self.term(self.last_obs)
+            t.backward()
+            self.last_term = float(t.detach())
+        return self.inner.step(closure)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def add_clone_term(model, clone: DeepSetPolicyNet, coef: float) -> CloneTermOptimizer:
+    """Make PPO ``model`` minimize its loss plus the clone term of :class:`CloneTermOptimizer`
+    (``coef = 0`` changes nothing).  ``clone`` is copied and frozen."""
+    if not coef >= 0.0:
+        raise ValueError(f"coef must be >= 0, got {coef!r}")
+    frozen = DeepSetPolicyNet(clone.self_dim, clone.nbr_dim, **{
+        k: tuple(v) if isinstance(v, list) else v for k, v in _spec(clone).items()})
+    frozen.load_state_dict(clone.state_dict())
+    frozen.eval()
+    for prm in frozen.parameters():
+        prm.requires_grad_(False)
+    pol = model.policy
+    opt = CloneTermOptimizer(pol, pol.optimizer, frozen, coef)
+    evaluate = pol.evaluate_actions
+
+    def remembering(obs, actions):
+        opt.last_obs = obs
+        return evaluate(obs, actions)
+
+    pol.evaluate_actions = remembering
+    pol.optimizer = opt
+    return opt

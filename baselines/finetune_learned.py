@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes stepping the env copies (SubprocParallelVecEnv; 1: in "
                         "process); at most --n-envs")
     p.add_argument("--n-steps", type=int, default=200, help="rollout steps per slot")
+    p.add_argument("--bc-coef", type=float, default=0.0,
+                   help="weight of the behaviour-cloning term |mu - mu_clone|^2 that keeps PPO "
+                        "near the clone it starts from (0: plain PPO)")
     p.add_argument("--lr", type=float, default=3e-5)
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--batch-size", type=int, default=200)
@@ -63,7 +66,13 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from agents.learned_rl import FeatureObsEnv, init_from, policy_kwargs_for, to_net
+    from agents.learned_rl import (
+        FeatureObsEnv,
+        add_clone_term,
+        init_from,
+        policy_kwargs_for,
+        to_net,
+    )
     from agents.ppo import ParallelEnvVecEnv
 
     args = build_parser().parse_args(argv)
@@ -88,6 +97,7 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
                 policy_kwargs=policy_kwargs_for(init.net, k, args.log_std_init), device="cpu",
                 verbose=0)
     init_from(model, init.net)
+    add_clone_term(model, init.net, args.bc_coef)
     model.set_logger(configure(str(out), ["csv"]))
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.total_timesteps, progress_bar=False)

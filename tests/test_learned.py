@@ -281,3 +281,35 @@ def test_shipped_model_loads_and_acts():
     acts = pol.act({a: env.view(a) for a in obs}, obs)
     assert all(np.linalg.norm(a) == pytest.approx(1.0, abs=1e-5) for a in acts.values())
     assert sum(p.stat().st_size for p in root.iterdir()) < 5 * 2 ** 20
+
+
+def test_the_clone_term_keeps_ppo_near_the_clone():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from agents.learned_rl import FeatureObsEnv, add_clone_term, init_from, policy_kwargs_for
+    from agents.ppo import ParallelEnvVecEnv
+
+    torch.set_num_threads(1)
+    cfg = HazardSearchConfig(**QUICK, max_cycles=8)
+    init = _policy(cfg, seed=4)
+
+    def tuned(coef):
+        venv = ParallelEnvVecEnv([lambda: FeatureObsEnv(HazardSearchParallelEnv(cfg))])
+        model = PPO("MlpPolicy", venv, n_steps=16, batch_size=16, n_epochs=4,
+                    learning_rate=3e-3, device="cpu", seed=0,
+                    policy_kwargs=policy_kwargs_for(init.net, cfg.n_robots - 1))
+        init_from(model, init.net)
+        opt = add_clone_term(model, init.net, coef)
+        venv.seed(10004)
+        obs = torch.from_numpy(venv.reset())
+        assert float(opt.term(obs)) == 0.0  # PPO starts at the clone
+        model.learn(total_timesteps=64)
+        opt.coef = 1.0  # measure the squared distance itself
+        return float(opt.term(obs)), model
+
+    plain, _ = tuned(0.0)
+    held, _ = tuned(50.0)
+    assert held < plain  # the term pulls the policy's means back to the clone's
+    with pytest.raises(ValueError, match="coef"):
+        add_clone_term(None, init.net, -1.0)
