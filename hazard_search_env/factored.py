@@ -62,6 +62,7 @@ import numpy as np
 
 from . import factored_mi
 from ._stamps import new_stamp
+from ._validation import as_float_array
 from .belief import IncorporateResult
 from .cliques import method_robots
 from .config import HazardSearchConfig
@@ -388,21 +389,21 @@ class FactoredBelief:
         p = self._p[tc]
         r = self._r[hc]
         kw = {"p_fp": c.p_fp, "p_f": c.p_f}
+        if method not in ("sn", "pw") and len(robots) > 1:  # the clique's gradient only
+            here = factored_mi.reading_information(p[None], r[None], mu[:1], al[:1], **kw)
+            _, g = factored_mi.clique_information_and_gradient(
+                p, r, mu[robots], al[robots], dmu[robots], dal[robots], **kw)
+            return g[0], float(here[0])
         here, g_here = factored_mi.reading_information_and_gradient(
             p[None], r[None], mu[:1], al[:1], dmu[:1], dal[:1], **kw)
-        if method == "sn" or len(robots) == 1:
-            return g_here[0], float(here[0])
-        if method == "pw":
-            g = g_here[0].copy()
+        g = g_here[0].copy()
+        if method == "pw":  # sn, or a clique of one, is the robot's own term
             for j in robots[1:]:
                 sel = [0, int(j)]
                 _, gj = factored_mi.pair_correlation_and_gradient(
                     p, r, mu[sel], al[sel], dmu[sel], dal[sel], **kw)
                 g -= gj[0]
-            return g, float(here[0])
-        _, g = factored_mi.clique_information_and_gradient(
-            p, r, mu[robots], al[robots], dmu[robots], dal[robots], **kw)
-        return g[0], float(here[0])
+        return g, float(here[0])
 
     # ---- state ----------------------------------------------------------------------------
     def copy(self) -> FactoredBelief:
@@ -590,12 +591,7 @@ def _binary_entropy(p: np.ndarray) -> np.ndarray:
 
 
 def _points(q) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
-    if q.ndim == 1:
-        q = q.reshape(1, -1)
-    if q.ndim != 2 or q.shape[1] != 2 or not np.all(np.isfinite(q)):
-        raise ValueError(f"q must be finite points of shape (n, 2), got shape {q.shape}")
-    return q
+    return as_float_array("q", q, ndim=2, last=2)
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
