@@ -6,6 +6,9 @@ For ``k_max = 4`` and 16, 32, 48, 64 cells (2,517 / 41,449 / 213,053 / 679,121 s
   multiplication and normalization included:
   ``dist.update(joint_detection_likelihood(dist.sets, mu, z, p_fp))``;
 * ``update_log``: the same through the log-likelihood path (``log=True`` + ``update_log``);
+* ``epoch``: the same readings under ``batch_invariant=True`` (:mod:`hazard_search_env.exact_sums`):
+  one log-likelihood row per reading, their fixed-point sum added to an epoch, and the
+  posterior recomputed from it;
 * ``gather``: one numpy gather ``values[sets]`` with a float table of length ``m + 1``,
 
 each as the best of ``--repeat`` runs (``time.perf_counter``) in the same process, and prints the
@@ -25,6 +28,7 @@ import time
 
 import numpy as np
 
+from hazard_search_env.exact_sums import EpochPosterior
 from hazard_search_env.rfs import RFSDistribution, joint_detection_likelihood
 
 GRIDS = {16: (4, 4), 32: (8, 4), 48: (8, 6), 64: (8, 8)}
@@ -71,14 +75,24 @@ def run(repeat: int = 20, seed: int = 0) -> list[dict]:
         def update_log(dist=dist, mu=mu):
             dist.update_log(joint_detection_likelihood(dist.sets, mu, z, P_FP, log=True))
 
+        box = [EpochPosterior(dist.probs)]
+
+        def epoch(dist=dist, mu=mu, box=box):
+            ll = np.stack([joint_detection_likelihood(dist.sets, mu[i:i + 1], z[i:i + 1],
+                                                      P_FP, log=True) for i in range(len(z))])
+            box[0] = box[0].add(ll)
+            return box[0].probabilities()
+
         def gather(values=values, sets=sets):
             return values[sets]
 
         t_upd = best_of(update, repeat)
         t_log = best_of(update_log, repeat)
+        t_epo = best_of(epoch, repeat)
         t_gat = best_of(gather, repeat)
         assert abs(dist.probs.sum() - 1.0) < 1e-9
-        rows.append(dict(cells=m, sets=dist.n_sets, update=t_upd, update_log=t_log, gather=t_gat))
+        rows.append(dict(cells=m, sets=dist.n_sets, update=t_upd, update_log=t_log, epoch=t_epo,
+                         gather=t_gat))
     return rows
 
 
@@ -91,15 +105,17 @@ def main() -> None:
     print(f"k_max = {K_MAX}, 4 robots, z = [1, 0, 1, 0], best of {args.repeat}")
     header = (
         f"{'cells':>5} {'sets':>8} {'update [ms]':>12} {'update_log [ms]':>16} "
-        f"{'gather [ms]':>12} {'ratio':>6} {'ratio_log':>9}"
+        f"{'epoch [ms]':>11} {'gather [ms]':>12} {'ratio':>6} {'ratio_log':>9} "
+        f"{'epoch/update':>12}"
     )
     print(header)
     print("-" * len(header))
     for r in rows:
         print(
             f"{r['cells']:>5} {r['sets']:>8} {1e3 * r['update']:>12.3f} "
-            f"{1e3 * r['update_log']:>16.3f} {1e3 * r['gather']:>12.3f} "
-            f"{r['update'] / r['gather']:>6.2f} {r['update_log'] / r['gather']:>9.2f}"
+            f"{1e3 * r['update_log']:>16.3f} {1e3 * r['epoch']:>11.3f} "
+            f"{1e3 * r['gather']:>12.3f} {r['update'] / r['gather']:>6.2f} "
+            f"{r['update_log'] / r['gather']:>9.2f} {r['epoch'] / r['update']:>12.2f}"
         )
 
 

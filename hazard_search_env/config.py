@@ -103,6 +103,11 @@ class HazardSearchConfig:
     refine_rule : ``"paper"`` (Alg. 4 + symmetric Alg. 3) or ``"conserving"``.
     conserving_multi_share : share of a split parent's mass given to multi-child sets.
     hazard_cells : the fixed hazard grid (8 x 8 cells of 2.5 m).
+    batch_invariant : exact belief only (``False``).  ``True`` sums each reading's
+        log-likelihood in fixed point (:mod:`.exact_sums`), so a posterior depends only on its
+        epoch's prior and the *set* of readings, bit for bit, however they were batched (with
+        faulty communication, robots receive the same readings in different batches); the
+        default multiplies batch by batch in floating point, exact to rounding (``2e-13``).
 
     Control and communication (Sec. II-E, IV)
     -----------------------------------------
@@ -168,6 +173,7 @@ class HazardSearchConfig:
     refine_rule: str = "conserving"
     conserving_multi_share: float = 0.05
     hazard_cells: tuple[int, int] = (8, 8)
+    batch_invariant: bool = False
     # control and communication
     step_size: float = 0.5
     epsilon: float = 1e-6
@@ -207,11 +213,16 @@ class HazardSearchConfig:
             r(name, max(low, low_len.get(name, low)), lim[name],
               low_open=low_open and name not in low_len)
 
-        for name in ("shared_belief", "team_reward", "terminate_on_confidence"):
+        for name in ("shared_belief", "team_reward", "terminate_on_confidence",
+                     "batch_invariant"):
             v = getattr(self, name)
             if not isinstance(v, (bool, np.bool_)):
                 raise ValueError(f"{name} must be a bool, got {v!r}")
             set_(name, bool(v))
+        if self.batch_invariant and self.belief != "exact":
+            raise ValueError("batch_invariant=True applies to belief='exact' only (the factored "
+                             f"belief's event projection depends on its batches), got "
+                             f"belief={self.belief!r}")
         set_("base_station", _pair("base_station", self.base_station, float))
         set_("root_cells", _pair("root_cells", self.root_cells, int))
         set_("hazard_cells", _pair("hazard_cells", self.hazard_cells, int))

@@ -26,6 +26,7 @@ from . import information, rfs
 from ._validation import as_float_array
 from .belief import IncorporateResult
 from .config import HazardSearchConfig
+from .exact_sums import EpochPosterior
 from .likelihood import BinaryModel
 from .observation import PixelGrid
 from .quadtree import Quadtree, cells_to_refine
@@ -189,6 +190,8 @@ class ExactBelief:
         self._failure = c.failure  # eq. 2 with alpha (eq. 7)
         self._cache: dict[object, tuple[object, object]] = {}
         self._memo = ModelMemo() if memo is None else memo
+        #: under ``batch_invariant``, each filter's current epoch (:mod:`.exact_sums`)
+        self._epochs: dict[str, EpochPosterior] = {}
 
     # ---- state and version ------------------------------------------------------------------
     @property
@@ -310,7 +313,11 @@ class ExactBelief:
 
         Order does not matter (eq. 11), not even in the last bit: the likelihood is computed
         from the batch in key order.  Duplicate keys (already incorporated, or repeated in the
-        batch) are skipped.
+        batch) are skipped.  How the readings are grouped into batches changes the posterior
+        by rounding (about ``1e-13``) unless the config's ``batch_invariant`` is set: then each
+        filter's posterior is a function of its epoch's prior and the set of readings, bit for
+        bit (:mod:`.exact_sums`; an epoch ends when adaptation changes the cells, and the
+        hazard grid never adapts).
         """
         new: list[Measurement] = []
         for m in measurements:
@@ -331,22 +338,57 @@ class ExactBelief:
         z = np.array([m.z for m in batch], dtype=bool)  # 0/1, checked above
         f = np.array([m.f for m in batch], dtype=bool)
         c = self.config
-        # the keys name everything the likelihoods depend on (the model holds its leak)
-        self._hazards.update(self._memo.likelihood(
-            ("hazards", self._failure, c.max_hazards, self.hazard_grid.structure, keys),
-            lambda: self._failure.joint_likelihood(self._hazards.sets, self.alpha(q), f)))
         working = ~f
-        if working.any():
-            self._targets.update(self._memo.likelihood(
-                ("targets", self._detection, c.max_targets, self.tree.structure, keys),
-                lambda: self._detection.joint_likelihood(self._targets.sets,
-                                                         self.mu(q[working]), z[working])))
+        if c.batch_invariant:
+            self._hazards = self._epoch_update(
+                "hazards", self._hazards, self._failure, c.max_hazards, self.hazard_grid,
+                keys, self.alpha(q), f)
+            if working.any():
+                self._targets = self._epoch_update(
+                    "targets", self._targets, self._detection, c.max_targets, self.tree,
+                    [k for k, w in zip(keys, working, strict=True) if w], self.mu(q[working]),
+                    z[working])
+        else:
+            self._batch_update(keys, q, z, f, working)
         h1 = self.entropy()
         splits = merges = 0
         if adapt:
             splits, merges = self.adapt()
         h2 = self.entropy()
         return IncorporateResult(len(new), h0, h1, h2, splits, merges)
+
+    def _batch_update(self, keys, q, z, f, working) -> None:
+        """The default update: one product of the batch's likelihoods per filter (eq. 11)."""
+        c = self.config
+        # the keys name everything the likelihoods depend on (the model holds its leak)
+        self._hazards.update(self._memo.likelihood(
+            ("hazards", self._failure, c.max_hazards, self.hazard_grid.structure, keys),
+            lambda: self._failure.joint_likelihood(self._hazards.sets, self.alpha(q), f)))
+        if working.any():
+            self._targets.update(self._memo.likelihood(
+                ("targets", self._detection, c.max_targets, self.tree.structure, keys),
+                lambda: self._detection.joint_likelihood(self._targets.sets,
+                                                         self.mu(q[working]), z[working])))
+
+    def _epoch_update(self, name: str, dist: rfs.RFSDistribution, model, k_max: int,
+                      grid: Quadtree, keys, probs, outcomes) -> rfs.RFSDistribution:
+        """``batch_invariant``'s update: add each reading's own log-likelihood to the epoch's
+        exact integer sums (:class:`.exact_sums.EpochPosterior`).  An epoch lasts while the
+        distribution is the one this method last returned; any other change (adaptation, an
+        assignment, an in-place update) starts a new epoch from the distribution as it is."""
+        epoch = self._epochs.get(name)
+        if epoch is None or epoch.stamp != dist.version:
+            epoch = EpochPosterior(dist.probs)
+        ll = np.stack([self._memo.likelihood(  # one reading's row, shared by the beliefs
+            (name, model, k_max, grid.structure, (key,), "log"),
+            lambda i=i: model.joint_likelihood(dist.sets, probs[i:i + 1], outcomes[i:i + 1],
+                                               log=True)) for i, key in enumerate(keys)])
+        epoch = epoch.add(ll)
+        new = rfs.RFSDistribution._from_canonical(dist.n_cells, dist.max_size,
+                                                  epoch.probabilities())
+        epoch.stamp = new.version
+        self._epochs[name] = epoch
+        return new
 
     # ---- grid adaptation (Sec. V-A, Fig. 3) -------------------------------------------------
     def adapt(self) -> tuple[int, int]:
@@ -435,12 +477,22 @@ class ExactBelief:
         new.log = list(self.log)
         new.keys = set(self.keys)
         new._cache = dict(self._cache)  # same state, same version: cached values stay valid
+        new._epochs = dict(self._epochs)  # epochs are immutable (but for their stamp)
         return new
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_cache"] = {}  # versions are process-local stamps
+        # an epoch survives pickling when it still belongs to its distribution
+        state["_epochs"] = {k: e for k, e in self._epochs.items()
+                            if e.stamp == getattr(self, "_" + k).version}
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        state.setdefault("_epochs", {})
+        self.__dict__.update(state)
+        for k, e in self._epochs.items():  # the distributions were unpickled with new versions
+            e.stamp = getattr(self, "_" + k).version
 
 
 #: The exact belief's earlier name.

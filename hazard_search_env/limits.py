@@ -29,6 +29,8 @@ count ``m_T``, ``S_H = n_sets(m_H, max_hazards)``, ``B`` beliefs = ``n_robots + 
   rows assumed), a split's remapped vectors and the reward's information terms;
 * ``samples``: the sample lattices of every tree (eqs. 7-8) and the cell-average work arrays;
 * ``rasters``: the observations, the egocentric overlaps and the coarse-map spreaders;
+* ``batch_invariant_epochs`` (only with ``batch_invariant``): each belief's epoch prior,
+  integer sums and dead flags (17 bytes per set) and a batch's per-reading log-likelihoods;
 * ``episode_logs``: a full episode's measurement records, belief logs and key sets,
   outboxes, trajectories and histories (linear in ``n_robots * max_cycles``).
 """
@@ -143,6 +145,9 @@ def memory_estimate(config, belief: str = "exact") -> dict[str, int]:
         "likelihood_memo": 8 * _LIKELIHOODS * max(s_t, s_h) + 8 * _ROWS * (m_t + m_h),
         "step_temporaries": 8 * max(s_t, s_h) * (n + 2 + 8),
     }
+    if c.batch_invariant:  # each belief's epoch (prior, int64 sums, dead flags) and a batch's
+        # per-reading log-likelihoods (Alg. 1 can deliver every robot's last readings at once)
+        parts["batch_invariant_epochs"] = 17 * b * (s_t + s_h) + 8 * max(s_t, s_h) * (2 * n + 2)
     sx, sy = c.root_cell_size
     p_t = m_t * _lattice(sx, sy, c.sample_spacing)
     hsx, hsy = c.hazard_cell_size

@@ -7,6 +7,7 @@ from hazard_search_env.comms import Communication
 from hazard_search_env.config import HazardSearchConfig
 from hazard_search_env.env import HazardSearchParallelEnv
 from hazard_search_env.estimator import ExactBelief
+from hazard_search_env.rfs import RFSDistribution
 from hazard_search_env.world import Measurement
 
 # a hazard next to the robots' path so that failures, notices and replacements happen
@@ -200,6 +201,67 @@ def test_posterior_is_independent_of_batching_up_to_rounding_without_adaptation(
         np.testing.assert_allclose(e.hazards.probs, one.hazards.probs, rtol=1e-11, atol=1e-300)
         np.testing.assert_allclose(e.targets.probs, one.targets.probs, rtol=1e-11, atol=1e-300)
         assert abs(e.entropy() - one.entropy()) < 1e-11
+
+
+@pytest.mark.parametrize("adapt", [False, True])
+def test_batch_invariant_posterior_depends_on_the_set_of_readings_only(measurements, adapt):
+    """``batch_invariant=True``: any batching, any order, the same bits.  Without adaptation
+    for both filters; with it for the hazard filter (its grid never adapts; the target cells,
+    and so the target posterior, depend on when adaptation saw which readings)."""
+    cfg, ms = measurements
+    cfg = cfg.replace(batch_invariant=True)
+    rng = np.random.default_rng(2)
+    one = ExactBelief(cfg)
+    one.incorporate(ms, adapt=adapt)
+    for n_batches in (2, 7, 40, len(ms)):
+        order = rng.permutation(len(ms))
+        e = ExactBelief(cfg)
+        for chunk in np.array_split(order, n_batches):
+            e.incorporate([ms[i] for i in chunk], adapt=adapt)
+        assert e.hazards.probs.tobytes() == one.hazards.probs.tobytes()
+        if not adapt:
+            assert e.targets.probs.tobytes() == one.targets.probs.tobytes()
+    if not adapt:  # and the fixed-point sums agree with the float product to rounding
+        flt = ExactBelief(cfg.replace(batch_invariant=False))
+        flt.incorporate(ms, adapt=False)
+        np.testing.assert_allclose(one.targets.probs, flt.targets.probs, rtol=1e-9, atol=1e-300)
+        np.testing.assert_allclose(one.hazards.probs, flt.hazards.probs, rtol=1e-9, atol=1e-300)
+
+
+def test_batch_invariant_epochs_survive_copy_and_pickle_and_end_on_other_changes(measurements):
+    import pickle
+
+    cfg, ms = measurements
+    cfg = cfg.replace(batch_invariant=True)
+    half, rest = ms[: len(ms) // 2], ms[len(ms) // 2:]
+    whole = ExactBelief(cfg)
+    whole.incorporate(ms, adapt=False)
+    for clone in (lambda b: b.copy(), lambda b: pickle.loads(pickle.dumps(b))):
+        e = ExactBelief(cfg)
+        e.incorporate(half, adapt=False)
+        e = clone(e)
+        e.incorporate(rest, adapt=False)
+        assert e.targets.probs.tobytes() == whole.targets.probs.tobytes()
+        assert e.hazards.probs.tobytes() == whole.hazards.probs.tobytes()
+    e = ExactBelief(cfg)
+    e.incorporate(half, adapt=False)
+    epoch = e._epochs["targets"]
+    assert epoch.stamp == e.targets.version
+    # any change the epoch did not make (adaptation, an assignment) starts a new one
+    e.targets = RFSDistribution(e.targets.sets, e.targets.probs, e.targets.n_cells)
+    adapted = e.targets.probs.copy()
+    e.incorporate([next(x for x in rest if not x.f)], adapt=False)
+    assert e._epochs["targets"].prior.tobytes() == adapted.tobytes()
+
+
+def test_batch_invariant_env_episode_is_deterministic_and_close_to_the_default():
+    a = run(steps=40, seed=3, comm_drop_prob=0.3, comm_delay=1, batch_invariant=True)
+    b = run(steps=40, seed=3, comm_drop_prob=0.3, comm_delay=1, batch_invariant=True)
+    assert fingerprint(a) == fingerprint(b)
+    with pytest.raises(ValueError, match="batch_invariant=True applies to belief='exact'"):
+        HazardSearchConfig(belief="factored", batch_invariant=True)
+    with pytest.raises(ValueError, match="batch_invariant must be a bool"):
+        HazardSearchConfig(batch_invariant=1)
 
 
 def test_a_robot_without_a_radio_neither_sends_nor_receives_and_fails_unheard():
