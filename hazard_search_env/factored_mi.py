@@ -84,6 +84,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import factored_tc
 from ._validation import as_float_array, check_probability_array, check_scalar
 
 __all__ = [
@@ -94,9 +95,16 @@ __all__ = [
     "pair_correlation_and_gradient",
     "shared_hazard_robots",
     "hazard_correlation_bound",
+    "total_correlation",
+    "TC_MAX_ROBOTS",
 ]
 
 _MAX_ROBOTS = 6
+#: Largest shared-hazard component whose ``TC[Z_G | X]`` :func:`clique_information` computes
+#: (cost ``N^n`` with ``N`` about 60-200 grid points per robot; see the module docstring).
+TC_MAX_ROBOTS = 2
+#: Largest component :func:`total_correlation` accepts.
+TC_LIMIT_ROBOTS = 3
 _LOG_FLOOR = -700.0  # log(1 - mu) at mu = 1: e^{-700 s} is 0 to double precision for Re s >= 1
 _Q0_FLOOR = 1e-13  # below this P(failure) the q0 -> 0 limit is used (error <= q0 (1 + |log q0|))
 
@@ -609,20 +617,54 @@ def _clique(p, r, mu, alpha, dmu, dalpha, p_fp, p_f):
     grad = dmu is not None
     lg = _log1m(mu)
     pb = np.broadcast_to(p, mu.shape)
+    comps = [g for g in factored_tc.shared_hazard_components(alpha)
+             if 2 <= g.size <= TC_MAX_ROBOTS]
     if not grad:
         pz = _joint_pz(p, r, mu, alpha, c, p_f, False)
         w = _work_prob(r, alpha, p_f, False)
         hz = -_xlogx(pz).sum()
-        return float(max(hz - _cond_entropy(pb, lg, w, c).sum(), 0.0))
+        tc = sum(factored_tc.component_total_correlation(p, r, mu[g], alpha[g], c, p_f)[0]
+                 for g in comps)
+        return float(max(hz - _cond_entropy(pb, lg, w, c).sum() + tc, 0.0))
     pz, dpz_mu, dpz_al = _joint_pz(p, r, mu, alpha, c, p_f, True)
     w, dw = _work_prob(r, alpha, p_f, True)
     hcond, dh_mu, dh_w = _cond_entropy(pb, lg, w, c, grad=True)
     gz = -_safe_log(pz)  # dH[Z]/dP(z) up to the constant, which sums to zero
     di_mu = np.einsum("z,zim->im", gz, dpz_mu) - dh_mu
     di_al = np.einsum("z,zik->ik", gz, dpz_al) - dh_w[:, None] * dw
+    tc = 0.0
+    for g in comps:
+        t, _, t_mu, t_al = factored_tc.component_total_correlation(
+            p, r, mu[g], alpha[g], c, p_f, grad=True)
+        tc += t
+        di_mu[g] += t_mu
+        di_al[g] += t_al
     g = np.einsum("im,imc->ic", di_mu, dmu) + np.einsum("ik,ikc->ic", di_al, dalpha)
-    val = -_xlogx(pz).sum() - hcond.sum()
+    val = -_xlogx(pz).sum() - hcond.sum() + tc
     return float(max(val, 0.0)), g
+
+
+def total_correlation(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
+    """``TC[Z | X]`` of the clique's readings (nats) and the bound on its truncation error.
+
+    ``TC[Z | X] = sum_G TC[Z_G | X]`` over the shared-hazard components ``G`` (see
+    :func:`hazard_search_env.factored_tc.shared_hazard_components`), each by the
+    characteristic-function quadrature of :mod:`hazard_search_env.factored_tc`; the returned
+    error is the sum of the components' bounds (rigorous Chernoff tail plus the a-posteriori
+    aliasing estimate).  Zero when :func:`shared_hazard_robots` is false.  Components of
+    more than ``TC_LIMIT_ROBOTS`` (3) robots are refused (``N^n`` cost).  Arguments as in
+    :func:`clique_information`.
+    """
+    p, r, mu, alpha, p_fp, p_f = _check_common(p, r, mu, alpha, p_fp, p_f, rowwise=False)
+    comps = [g for g in factored_tc.shared_hazard_components(alpha) if g.size >= 2]
+    if any(g.size > TC_LIMIT_ROBOTS for g in comps):
+        raise ValueError(f"alpha: a shared-hazard component has more than {TC_LIMIT_ROBOTS} "
+                         f"robots ({max(g.size for g in comps)}); TC is not computed for it")
+    tc = err = 0.0
+    for g in comps:
+        t, e = factored_tc.component_total_correlation(p, r, mu[g], alpha[g], 1.0 - p_fp, p_f)
+        tc, err = tc + t, err + e
+    return max(tc, 0.0), err
 
 
 def pair_correlation_and_gradient(p, r, mu, alpha, dmu, dalpha, *, p_fp, p_f

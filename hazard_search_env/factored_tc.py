@@ -95,7 +95,8 @@ __all__ = [
     "L_CAP",
 ]
 
-GRID_STEP = 0.45  # largest grid spacing in u
+GRID_STEP = {2: 0.45}  # largest grid spacing in u per component size (0.4 otherwise)
+_STEP_DEFAULT = 0.4
 WINDOW_WIDTH = 1.2  # s of the erfc window
 WINDOW_MARGIN = 6.0  # delta: 1 - W <= erfc(delta / s) / 2 = 8e-13 on [0, U_i]
 WINDOW_OUTER = 5.0 / 1.2  # the grid extends 5 beyond the window edges
@@ -256,7 +257,7 @@ def _d_on_grid(a, pw, m1, c, grad):
 
 
 def component_total_correlation(p, r, mu, alpha, c: float, p_f: float, grad: bool = False,
-                                tol: float = TAIL_TOL, step: float = GRID_STEP):
+                                tol: float | None = None, step: float | None = None):
     """``TC[Z_G | X]`` of one shared-hazard component (rows of ``mu (n, M)``, ``alpha (n, K)``).
 
     Inputs are assumed valid (probabilities, ``p (M,)``, ``r (K,)``, ``c = 1 - p_fp``).
@@ -265,11 +266,13 @@ def component_total_correlation(p, r, mu, alpha, c: float, p_f: float, grad: boo
     ``dtc/dmu (n, M)`` and ``dtc/dalpha (n, K)`` (computed on the entries ``mu > 0``,
     ``alpha > 0``; zero elsewhere).  ``n = 1`` or no shared hazard gives 0 (to rounding).
     """
+    tol = TAIL_TOL if tol is None else tol
     n, m_cells = mu.shape
     k_cells = alpha.shape[1]
     zero = (0.0, 0.0) + ((np.zeros((n, m_cells)), np.zeros((n, k_cells))) if grad else ())
     if n < 2:
         return zero
+    step = GRID_STEP.get(n, _STEP_DEFAULT) if step is None else step
     # ---- working-set law
     m_u, dm_u = _work_moments(r, alpha, p_f, grad)
     amat = _moebius(n)
@@ -334,12 +337,17 @@ def component_total_correlation(p, r, mu, alpha, c: float, p_f: float, grad: boo
     for _, _, f in classes:
         phi = phi * f
     tc = float(np.real(np.sum(coef * phi)))
-    # ---- a-posteriori aliasing estimate: outer quarter of the band on any axis
-    outer = np.zeros(ns, dtype=bool)
+    # ---- a-posteriori aliasing estimate: the coefficients' decay over the last two
+    # sixteenths of the band (any axis), extrapolated geometrically beyond the Nyquist frequency
+    band = np.zeros(ns, dtype=int)
     for i in range(n):
-        kk = np.abs(np.fft.fftfreq(ns[i]) * ns[i])
-        outer |= (kk > 0.375 * ns[i]).reshape(bshape(i, ns[i]))
-    alias = 2.0 * float(np.abs(coef[outer]).sum())
+        kk = np.abs(np.fft.fftfreq(ns[i]))
+        b_i = np.where(kk >= 0.4375, 2, np.where(kk >= 0.375, 1, 0))
+        band = np.maximum(band, b_i.reshape(bshape(i, ns[i])))
+    ac = np.abs(coef)
+    s1, s2 = float(ac[band == 1].sum()), float(ac[band == 2].sum())
+    ratio = s2 / s1 if s1 > 0.0 else 1.0
+    alias = 2.0 * s2 * (ratio / (1.0 - ratio) if ratio < 0.9 else 10.0)
     tcw = _tc_w(pw, m1)
     err = alias + tail * tcw
     if not grad:
@@ -380,38 +388,57 @@ def _tc_w(pw, m1):
     return float(max(-(xlx(m1) + xlx(1.0 - m1)).sum() + xlx(np.maximum(pw, 0.0)).sum(), 0.0))
 
 
-def _class_theta(lmat_s, ws, sl):
-    """``w_S . l_j`` on the flattened ``w_S`` grid rows ``sl`` for the class cells: (G, J)."""
-    grids = np.meshgrid(*ws, indexing="ij")
-    flat = np.stack([g.reshape(-1)[sl] for g in grids], axis=1)  # (G, |S|)
-    return flat @ lmat_s, flat
+def _axis_phases(lmat_s, ws):
+    """``e^{i w_i l_ij}`` per class robot: list of ``(N_i, J)`` arrays."""
+    return [np.exp(1j * w[:, None] * lmat_s[t][None, :]) for t, w in enumerate(ws)]
+
+
+def _blocks(shape, cells):
+    """Slices of the first grid axis with at most ``_CHUNK`` entries of ``(grid, cells)``."""
+    rest = int(np.prod(shape[1:])) * max(cells, 1)
+    rows = max(1, _CHUNK // rest)
+    return [slice(a, min(a + rows, shape[0])) for a in range(0, shape[0], rows)]
+
+
+def _class_terms(p_s, phases, sl):
+    """``p_j prod_i e^{i w_i l_ij}`` on the block ``sl`` of the class grid: ``(..., J)``."""
+    s = len(phases)
+    out = None
+    for t, e in enumerate(phases):
+        e = e[sl] if t == 0 else e
+        sh = [1] * s + [e.shape[-1]]
+        sh[t] = e.shape[0]
+        e = e.reshape(sh)
+        out = e if out is None else out * e
+    return p_s * out
 
 
 def _class_factor(p_s, lmat_s, ws):
-    """``Phi_S(w_S) = prod_{j in class} (1 - p_j + p_j e^{i w_S . l_j})``, shape ``(N_S...)``."""
+    """``Phi_S(w_S) = prod_{j in class} (1 - p_j + p_j e^{i w_S . l_j})``, shape ``(N_S...)``.
+
+    ``e^{i w_S . l_j}`` is the outer product of the per-axis phases (no exponential on the
+    class grid)."""
     shape = [w.size for w in ws]
-    g_tot = int(np.prod(shape))
-    out = np.empty(g_tot, dtype=complex)
-    rows = max(1, _CHUNK // max(p_s.size, 1))
-    for start in range(0, g_tot, rows):
-        sl = slice(start, min(start + rows, g_tot))
-        th, _ = _class_theta(lmat_s, ws, sl)
-        out[sl] = np.prod(1.0 - p_s + p_s * np.exp(1j * th), axis=-1)
-    return out.reshape(shape)
+    phases = _axis_phases(lmat_s, ws)
+    out = np.empty(shape, dtype=complex)
+    for sl in _blocks(shape, p_s.size):
+        out[sl] = np.prod((1.0 - p_s) + _class_terms(p_s, phases, sl), axis=-1)
+    return out
 
 
 def _class_grad(p_s, lmat_s, ws, r_s):
-    """``Re sum_w r_s(w) d Phi_S(w) / d l_ij`` for the class robots ``i`` and cells ``j``."""
+    """``Re sum_w r_s(w) d Phi_S(w) / d l_ij`` for the class robots ``i`` and cells ``j``:
+    ``d f_j / d l_ij = i w_i p_j e^{i w_S . l_j}`` times the leave-one-out product."""
     shape = [w.size for w in ws]
-    g_tot = int(np.prod(shape))
-    r_flat = r_s.reshape(-1)
+    s = len(ws)
+    phases = _axis_phases(lmat_s, ws)
     out = np.zeros(lmat_s.shape)
-    rows = max(1, _CHUNK // max(p_s.size, 1))
-    for start in range(0, g_tot, rows):
-        sl = slice(start, min(start + rows, g_tot))
-        th, flat = _class_theta(lmat_s, ws, sl)
-        e = np.exp(1j * th)
-        _, loo = _loo_prod(1.0 - p_s + p_s * e)
-        t = r_flat[sl, None] * (1j * p_s) * e * loo  # (G, J)
-        out += np.real(flat.T.astype(complex) @ t)  # sum_g w_i(g) t(g, j)
+    for sl in _blocks(shape, p_s.size):
+        term = _class_terms(p_s, phases, sl)
+        _, loo = _loo_prod((1.0 - p_s) + term)
+        t = r_s[sl][..., None] * term * loo  # (block..., J)
+        for a in range(s):
+            marg = t.sum(axis=tuple(b for b in range(s) if b != a))  # (N_a or block, J)
+            w = ws[a][sl] if a == 0 else ws[a]
+            out[a] += np.real(1j * (w @ marg))
     return out

@@ -11,8 +11,11 @@ import itertools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hazard_search_env import factored_mi as fm
+from hazard_search_env import factored_tc as ft
 from hazard_search_env import mi
 
 PFP, PF = 0.01, 0.001
@@ -185,14 +188,145 @@ def test_pair_correlation_matches_brute_force(seed, shared):
 
 @pytest.mark.parametrize("n", [2, 3, 4])
 def test_shared_hazards_bracket(n):
+    """A single shared-hazard component larger than TC_MAX_ROBOTS gets I_fact, a lower bound
+    within TC[W]; up to TC_MAX_ROBOTS the value is exact."""
     rng = np.random.default_rng(400 + n)
     p, r, mu, alpha, _, _ = _problem(rng, n, 7, 3, shared=True)
     assert fm.shared_hazard_robots(alpha)
     ref = brute(p, r, mu, alpha)
-    low = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    got = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
     tcw = fm.hazard_correlation_bound(r, alpha, p_f=PF)
-    assert low <= ref + 1e-12
-    assert ref <= low + tcw + 1e-12
+    if n <= fm.TC_MAX_ROBOTS:
+        assert got == pytest.approx(ref, rel=1e-8)
+    else:
+        assert got <= ref + 1e-12
+        assert ref <= got + tcw + 1e-12
+
+
+# ---- shared hazards: TC[Z | X] (factored_tc) against enumeration ---------------------------
+
+
+@pytest.fixture
+def tc_up_to_3(monkeypatch):
+    """Let clique_information compute TC for components of up to 3 robots."""
+    monkeypatch.setattr(fm, "TC_MAX_ROBOTS", 3)
+
+
+def _shared_cases():
+    out = []
+    for n, m, k, seed in [(2, 12, 4, 0), (2, 10, 4, 1), (2, 12, 2, 2), (2, 8, 3, 3),
+                          (3, 9, 3, 4), (3, 10, 4, 5), (3, 8, 3, 6)]:
+        out.append(pytest.param(n, m, k, seed, id=f"n{n}-M{m}-K{k}-s{seed}"))
+    return out
+
+
+@pytest.mark.parametrize(("n", "m", "k", "seed"), _shared_cases())
+def test_shared_hazard_information_matches_brute_force(tc_up_to_3, n, m, k, seed):
+    rng = np.random.default_rng(500 + seed)
+    p, r, mu, alpha, dmu, dalpha = _problem(rng, n, m, k, shared=True)
+    assert len([g for g in ft.shared_hazard_components(alpha) if g.size > 1]) == 1
+    v_ref, g_ref = brute(p, r, mu, alpha, dmu, dalpha)
+    got = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    assert v == pytest.approx(got, rel=1e-13)
+    assert abs(got - v_ref) <= 1e-6 * v_ref  # measured: <= 5e-10
+    assert np.max(np.abs(g - g_ref)) <= 1e-6 * np.max(np.abs(g_ref))  # measured: <= 6e-8
+    tc, err = fm.total_correlation(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    assert 0.0 < tc <= fm.hazard_correlation_bound(r, alpha, p_f=PF)
+    assert err < 1e-5 * v_ref  # a conservative estimate: the measured errors are far smaller
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 10), k=st.integers(1, 4),
+       hard=st.booleans())
+def test_shared_pair_matches_brute_force_property(seed, m, k, hard):
+    rng = np.random.default_rng(seed)
+    p, r, mu, alpha, _, _ = _problem(rng, 2, m, k, shared=True, hard=hard)
+    ref = brute(p, r, mu, alpha)
+    got = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    assert abs(got - ref) <= 1e-6 * ref + 1e-13
+
+
+def test_shared_hazard_gradient_matches_finite_differences(tc_up_to_3):
+    rng = np.random.default_rng(21)
+    for n, m, k in ((2, 40, 6), (3, 12, 3)):
+        p, r, mu, alpha, dmu, dalpha = _problem(rng, n, m, k, shared=True)
+        mu = np.clip(mu, 0.01, 0.9)
+        alpha = np.clip(alpha, 0.01, 0.9)
+        dmu = rng.normal(size=dmu.shape)
+        dalpha = rng.normal(size=dalpha.shape)
+        _, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP,
+                                                  p_f=PF)
+        eps = 1e-5  # at 1e-6 the rounding of the values (about 1e-14) shows
+        for i in range(n):
+            for d in range(2):
+                mp, mm, ap, am = mu.copy(), mu.copy(), alpha.copy(), alpha.copy()
+                mp[i] += eps * dmu[i, :, d]
+                mm[i] -= eps * dmu[i, :, d]
+                ap[i] += eps * dalpha[i, :, d]
+                am[i] -= eps * dalpha[i, :, d]
+                fd = (fm.clique_information(p, r, mp, ap, p_fp=PFP, p_f=PF)
+                      - fm.clique_information(p, r, mm, am, p_fp=PFP, p_f=PF)) / (2 * eps)
+                assert abs(fd - g[i, d]) <= 1e-6 * max(np.abs(g).max(), 1e-3)
+
+
+def test_total_correlation_decomposes_over_components():
+    """Two pairs, each sharing its own hazard cells: TC is the sum of the pairs' TCs, and the
+    4-robot clique is exact (its components have 2 robots)."""
+    rng = np.random.default_rng(31)
+    m, k = 8, 4
+    p, r, mu, alpha, dmu, dalpha = _problem(rng, 4, m, k, shared=True)
+    alpha[2:, :2] = 0.0
+    alpha[:2, 2:] = 0.0
+    dalpha *= (alpha > 0)[..., None]
+    comps = ft.shared_hazard_components(alpha)
+    assert [list(c) for c in comps] == [[0, 1], [2, 3]]
+    tc, _ = fm.total_correlation(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    tc_a, _ = fm.total_correlation(p, r, mu[:2], alpha[:2], p_fp=PFP, p_f=PF)
+    tc_b, _ = fm.total_correlation(p, r, mu[2:], alpha[2:], p_fp=PFP, p_f=PF)
+    assert tc == pytest.approx(tc_a + tc_b, rel=1e-13)
+    v_ref, g_ref = brute(p, r, mu, alpha, dmu, dalpha)
+    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    assert abs(v - v_ref) <= 1e-6 * v_ref
+    assert np.max(np.abs(g - g_ref)) <= 1e-6 * np.max(np.abs(g_ref))
+
+
+def test_shared_hazard_information_is_invariant_to_robot_order(tc_up_to_3):
+    rng = np.random.default_rng(41)
+    p, r, mu, alpha, dmu, dalpha = _problem(rng, 3, 9, 3, shared=True)
+    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    for perm in ([2, 0, 1], [1, 0, 2]):
+        vp, gp = fm.clique_information_and_gradient(p, r, mu[perm], alpha[perm], dmu[perm],
+                                                    dalpha[perm], p_fp=PFP, p_f=PF)
+        assert vp == pytest.approx(v, rel=1e-9)
+        np.testing.assert_allclose(gp, g[perm], rtol=1e-6, atol=1e-9 * np.abs(g).max())
+
+
+def test_total_correlation_chernoff_cut_and_edges():
+    rng = np.random.default_rng(51)
+    m, k = 200, 6
+    p = np.where(rng.random(m) < 0.9, 0.01, rng.uniform(0.1, 0.99, m))
+    mu = rng.uniform(0.0, 0.95, (2, m))
+    r = rng.uniform(0.1, 0.9, k)
+    alpha = rng.uniform(0.1, 0.9, (2, k))
+    c = 1.0 - PFP
+    # the cut is active (sum l is about 200); a looser cut changes TC within the bound
+    tc, err = ft.component_total_correlation(p, r, mu, alpha, c, PF)
+    tc2, err2 = ft.component_total_correlation(p, r, mu, alpha, c, PF, tol=1e-30)
+    assert abs(tc - tc2) <= err + err2 + 1e-12 * tc
+    assert err < 1e-7 * tc
+    # r = 0 on the shared cells: independent failures, TC = 0
+    tc0, _ = ft.component_total_correlation(p, np.zeros(k), mu, alpha, c, PF)
+    assert abs(tc0) < 1e-14
+    # mu = 1 and p in {0, 1}: finite, and matches enumeration
+    mu_e = np.array([[1.0, 0.5, 0.0, 0.9], [0.3, 1.0, 0.6, 0.0]])
+    p_e = np.array([0.5, 1.0, 0.0, 0.3])
+    r_e, al_e = np.array([0.5, 0.2]), np.array([[0.9, 0.4], [0.8, 0.0]])
+    got = fm.clique_information(p_e, r_e, mu_e, al_e, p_fp=PFP, p_f=PF)
+    assert got == pytest.approx(brute(p_e, r_e, mu_e, al_e), rel=1e-6)
+    with pytest.raises(ValueError, match="alpha: a shared-hazard component"):
+        fm.total_correlation(np.full(3, 0.1), np.full(1, 0.5), np.full((4, 3), 0.5),
+                             np.full((4, 1), 0.5), p_fp=PFP, p_f=PF)
 
 
 def test_edge_values_are_finite():
