@@ -13,8 +13,9 @@ the two are compared on what they share:
   marginalized), relative difference where the exact value is above 1e-3 nats;
 * the joint information ``I[X; z_i, z_j]`` of every pair of robots whose footprints overlap
   (eq. 18), relative difference likewise;
-* for pairs that share a hazard cell, where :mod:`hazard_search_env.factored_mi` omits
-  ``TC[Z | X]``: the bound ``TC[W]`` on what is omitted, relative to the pair's information;
+* for pairs that share a hazard cell: the shared hazard's correlation ``TC[Z | X]`` (which
+  :func:`~hazard_search_env.factored_mi.clique_information` now computes for pairs) and its
+  cheap upper bound ``TC[W]``, each relative to ``I_fact = I - TC`` (the value without it);
 * the final OSPA of each belief's estimate.
 
 Prints a table (means over seeds of the per-episode mean / final values) and writes it to
@@ -54,7 +55,7 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
     grid = PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
                                   config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
     haz_max, haz_mean, map_max, card, mi_rel, mi_abs = [], [], [], [], [], []
-    pair_rel, tc_share = [], []
+    pair_rel, tc_share, tc_exact = [], [], []
     while env.agents:
         acts = policy.act({a: env.view(a) for a in obs}, obs)
         obs, *_ = env.step(acts)
@@ -80,11 +81,13 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
                 pe = information.mutual_information(
                     t.sets, t.probs, h.sets, h.probs, mu_e[[i, j]], al_e[[i, j]],
                     p_fp=config.p_fp, p_f=config.p_f)
-                pf, tc = _factored_pair(fact, q_next[[i, j]])
+                pf, tcw, tcz = _factored_pair(fact, q_next[[i, j]])
                 if pe > 1e-3:
                     pair_rel.append(abs(pf - pe) / pe)
-                if tc > 0.0 and pf > 1e-3:
-                    tc_share.append(tc / pf)
+                i_fact = pf - tcz
+                if tcw > 0.0 and i_fact > 1e-3:
+                    tc_share.append(tcw / i_fact)
+                    tc_exact.append(tcz / i_fact)
     truth = env.world.targets
     return {
         "seed": seed,
@@ -94,15 +97,17 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
         "mi_abs": float(np.mean(mi_abs)),
         "pair_rel": float(np.median(pair_rel)) if pair_rel else float("nan"),
         "tc_share": float(np.median(tc_share)) if tc_share else float("nan"),
+        "tc_exact": float(np.median(tc_exact)) if tc_exact else float("nan"),
+        "tc_exact_max": float(np.max(tc_exact)) if tc_exact else float("nan"),
         "tc_pairs": len(tc_share),
         "ospa_exact": float(ospa_and_gospa(exact.map_positions(), truth)[0]),
         "ospa_factored": float(ospa_and_gospa(fact.map_positions(), truth)[0]),
     }
 
 
-def _factored_pair(belief: FactoredBelief, q: np.ndarray) -> tuple[float, float]:
-    """``I_fact`` of two robots at ``q (2, 2)`` under a factored belief and the bound
-    ``TC[W]`` on what it omits."""
+def _factored_pair(belief: FactoredBelief, q: np.ndarray) -> tuple[float, float, float]:
+    """``I[X; z_i, z_j]`` of two robots at ``q (2, 2)`` under a factored belief (exact: a pair
+    is within ``TC_MAX_ROBOTS``), the bound ``TC[W]`` and the shared hazard's ``TC[Z | X]``."""
     c = belief.config
     t_rows, h_rows = belief.target_rows(q), belief.hazard_rows(q)
     t_lab = np.unique(t_rows.cells[(t_rows.cells >= 0) & (t_rows.values > 0)])
@@ -110,8 +115,10 @@ def _factored_pair(belief: FactoredBelief, q: np.ndarray) -> tuple[float, float]
     mu = belief.mu(q)[:, t_lab]
     alpha = belief.alpha(q)[:, h_lab]
     p, r = belief.target_occupancy()[t_lab], belief.hazard_occupancy()[h_lab]
-    i_fact = factored_mi.clique_information(p, r, mu, alpha, p_fp=c.p_fp, p_f=c.p_f)
-    return i_fact, factored_mi.hazard_correlation_bound(r, alpha, p_f=c.p_f)
+    kw = {"p_fp": c.p_fp, "p_f": c.p_f}
+    pair = factored_mi.clique_information(p, r, mu, alpha, **kw)
+    tc, _ = factored_mi.total_correlation(p, r, mu, alpha, **kw)
+    return pair, factored_mi.hazard_correlation_bound(r, alpha, p_f=c.p_f), tc
 
 
 COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
@@ -122,6 +129,8 @@ COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
            ("mi_abs", "mean difference of I[X; z] (nats)"),
            ("pair_rel", "median relative difference of I[X; z_i, z_j] (overlapping pairs)"),
            ("tc_share", "median TC[W] / I_fact (pairs sharing a hazard cell)"),
+           ("tc_exact", "median TC[Z | X] / I_fact (same pairs)"),
+           ("tc_exact_max", "largest TC[Z | X] / I_fact (same pairs)"),
            ("tc_pairs", "pairs sharing a hazard cell (per episode)"),
            ("ospa_exact", "final OSPA exact (m)"), ("ospa_factored", "final OSPA factored (m)"))
 

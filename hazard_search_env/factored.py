@@ -367,10 +367,11 @@ class FactoredBelief:
         """Robot 0's MI gradient under ``method`` and ``I[X; z_0]`` (see
         :func:`~hazard_search_env.cliques.approximate_gradient` for the methods).
 
-        The clique's ``I[X; Z_C]`` comes from :mod:`.factored_mi`: exact (to about 1e-11) when
-        no hazard cell can destroy two robots of the clique; when one can, the shared hazard
-        correlates their failures and the gradient is that of ``I_fact = H[Z] -
-        sum_i H[z_i | X]``, which omits ``TC[Z | X] >= 0`` (a lower bound of ``I``; see
+        The clique's ``I[X; Z_C]`` comes from :mod:`.factored_mi`: exact (to about 1e-10) when
+        every group of robots linked by shared hazard cells has at most
+        :data:`.factored_mi.TC_MAX_ROBOTS` (2) members (the shared hazard's correlation
+        ``TC[Z | X]`` by :mod:`.factored_tc`); a larger group's ``TC >= 0`` is omitted and the
+        gradient is that of a lower bound of ``I`` (see
         :func:`.factored_mi.hazard_correlation_bound`).  ``"sn"`` and ``"pw"`` are exact.
         A clique of more than :data:`MAX_CLIQUE` robots (6; ``H[Z]`` costs ``4^n``) keeps
         robot 0 and its nearest members (ties by index), a deviation from Alg. 2 that never

@@ -52,9 +52,17 @@ splits the information into
 * ``TC[Z | X] = 0`` exactly when no hazard cell has ``alpha > 0`` for two robots of the clique
   (the robots' working indicators are then independent, and readings are independent given
   ``X``).  :func:`shared_hazard_robots` tells the caller whether that holds.  When hazards are
-  shared, ``TC > 0`` and is **not computed** by this module: :func:`clique_information` then
-  returns ``I_fact = H[Z] - sum_i H[z_i | X]``, a lower bound, and
-  :func:`hazard_correlation_bound` gives ``TC[W]`` with ``I_fact <= I <= I_fact + TC[W]``.
+  shared, ``TC = sum_G TC[Z_G | X]`` over the connected components ``G`` of the shared-hazard
+  graph (robots given ``X`` are independent across components), and each component's term is
+  computed by :mod:`hazard_search_env.factored_tc` (a characteristic-function quadrature in
+  ``u = -log a``: windowed FFT of the smooth integrand, ``phi(w) = prod_j (1 - p_j + p_j
+  e^{i w . l_j})`` factored by the set of robots that see each cell; analytic gradient; cost
+  ``N^|G|`` with ``N`` about 50-200, linear in cells) when ``|G| <= TC_MAX_ROBOTS`` (2).
+  :func:`clique_information` is then exact (to the documented truncation); a component of
+  more robots is **omitted**, and the result is a lower bound (``I_fact`` plus the computed
+  components), ``<= I <= result + TC[W]`` with :func:`hazard_correlation_bound`.
+  :func:`total_correlation` computes ``TC`` for components of up to 3 robots with its error
+  bound.
 
 Measured accuracy (against enumeration of all ``2^M`` target and ``2^K`` hazard configurations
 with :func:`hazard_search_env.mi.mutual_information_and_gradient`; ``M <= 12``, ``K <= 4``,
@@ -66,9 +74,17 @@ the alias-corrected Mellin-Barnes rule: ``<= 1e-11`` relative on ``E[phi(lambda 
 ``lambda`` in ``[0.2, 5e4]`` (``2e-15`` for ``lambda >= 1``).  These rules' errors are measured,
 not bounded a priori (the Gauss-Legendre panels and the step 0.4 were chosen by convergence).
 
-Shared hazards (not solved): on the same stress generator with every ``alpha`` in ``[0, 0.9]``
-the omitted ``TC`` was 0.3 % - 12 % of ``I`` at ``n = 2``, 5 % - 88 % at ``n = 3`` and up to
-100 % at ``n = 4``; ``TC[W]`` brackets it but is loose (up to 14 times ``I``).
+Shared hazards: the omitted ``TC`` was, on the same stress generator with every ``alpha`` in
+``[0, 0.9]``, 0.3 % - 12 % of ``I`` at ``n = 2``, 5 % - 88 % at ``n = 3`` and up to 100 % at
+``n = 4``.  With :mod:`.factored_tc` (measured against enumeration, ``M <= 12``, ``K <= 4``,
+hard regime, ``n = 2`` and ``3``): relative error of ``I`` at most ``5e-10`` (``n = 2``:
+``<= 1e-10``), gradient error at most ``6e-8`` of the largest entry; central differences
+agree to ``2e-10``.  The truncation bound of :mod:`.factored_tc` (rigorous Chernoff tail plus
+an a-posteriori aliasing estimate, conservative by 10 - 1e6) is returned by
+:func:`total_correlation`.  Components of 3 or more robots are not computed inside
+:func:`clique_information` (``n = 3`` costs about 0.1 s per value and 1-2 s per gradient at
+``M = 100``); in the paper world most cliques that share a hazard are one component of all 4
+robots, which keep ``I_fact``.
 
 Cost: about 126 moment evaluations per robot and cell (8 integer, 30 real, 30 complex
 Gauss-Legendre, 48 complex Mellin-Barnes computed by repeated multiplication), plus
@@ -475,7 +491,8 @@ def shared_hazard_robots(alpha) -> bool:
 
     When it is ``False`` the robots' working indicators are independent, ``TC[Z | X] = 0`` and
     :func:`clique_information` is exact (to the quadrature error documented in the module);
-    when ``True`` it returns the lower bound ``I_fact`` (see :func:`hazard_correlation_bound`).
+    when ``True`` it adds ``TC`` of the shared-hazard components of at most ``TC_MAX_ROBOTS``
+    robots (see :func:`hazard_correlation_bound` for the rest).
     """
     alpha = as_float_array("alpha", alpha, ndim=2)
     return bool(np.any(np.count_nonzero(alpha > 0.0, axis=0) >= 2))
@@ -485,7 +502,7 @@ def hazard_correlation_bound(r, alpha, *, p_f) -> float:
     """``TC[W] = sum_i H[W_i] - H[W]`` of the working indicators (nats), exact.
 
     ``0 <= TC[Z | X] <= TC[W]`` (readings are per-robot channels of ``W``), so
-    ``I_fact <= I[X; Z] <= I_fact + TC[W]`` with ``I_fact`` from :func:`clique_information`.
+    ``I_fact <= I[X; Z] <= I_fact + TC[W]`` with ``I_fact = H[Z] - sum_i H[z_i | X]``.
     Zero iff no hazard cell is shared.  ``r (K,)``, ``alpha (n, K)``.
     """
     r = _check_prob("r", r, 1)
@@ -582,8 +599,10 @@ def clique_information(p, r, mu, alpha, *, p_fp, p_f) -> float:
 
     ``I = H[Z] - sum_i H[z_i | X] + TC[Z | X]`` with ``H[Z]`` exact (inclusion-exclusion) and
     the one-robot terms as in :func:`reading_information`.  ``TC[Z | X] = 0`` exactly unless
-    :func:`shared_hazard_robots` is true; then ``TC`` is **omitted** and the result is the lower
-    bound ``I_fact`` (``I_fact <= I <= I_fact + hazard_correlation_bound(r, alpha)``).
+    :func:`shared_hazard_robots` is true; then ``TC`` is the sum over the shared-hazard
+    components, each computed by :mod:`.factored_tc` if it has at most ``TC_MAX_ROBOTS`` (2)
+    robots (exact ``I`` when all do) and **omitted** otherwise, which leaves a lower bound
+    ``L`` (``L <= I <= L + hazard_correlation_bound(r, alpha)``).
 
     Parameters
     ----------
@@ -604,8 +623,10 @@ def clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, *, p_fp, p_f
                                     ) -> tuple[float, np.ndarray]:
     """:func:`clique_information` and its gradient with respect to every robot position, ``(n, 2)``.
 
-    ``dmu (n, M, 2)``, ``dalpha (n, K, 2)``; exact derivative of the computed value (the
-    derivative of ``I_fact`` where hazards are shared).
+    ``dmu (n, M, 2)``, ``dalpha (n, K, 2)``; exact derivative of the computed value (of the
+    lower bound where a shared-hazard component has more than ``TC_MAX_ROBOTS`` robots).  The
+    ``TC`` part differentiates the entries ``mu > 0`` and ``alpha > 0`` only (the caller's
+    ``dmu``, ``dalpha`` vanish outside the footprints), with its grid held fixed.
     """
     p, r, mu, alpha, p_fp, p_f = _check_common(p, r, mu, alpha, p_fp, p_f, rowwise=False)
     dmu, dalpha = _check_grads(mu, alpha, dmu, dalpha)

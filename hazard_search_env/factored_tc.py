@@ -37,8 +37,8 @@ coefficients (``P_W`` the law of the working set, from the ``m_U`` of
    (``mu > 1 - 4e-18``; its derivative is then taken as 0).
 2. *Window and grid*: ``D~(u) = D(u) prod_i W_i(u_i)`` with the smooth window
    ``W_i = erfc(-(u + delta) / s) erfc((u - U_i - delta) / s) / 4`` (``s = WINDOW_WIDTH``,
-   ``delta = WINDOW_MARGIN``; ``1 - W_i < 1e-18`` on ``[0, U_i]``), sampled on the periodic grid
-   ``[-delta - 7 s, U_i + delta + 7 s)`` with ``N_i`` points of spacing at most ``GRID_STEP``.
+   ``delta = WINDOW_MARGIN``; ``1 - W_i < 8e-13`` on ``[0, U_i]``), sampled on the periodic grid
+   ``[-delta - 5, U_i + delta + 5)`` with ``N_i`` points of spacing at most ``GRID_STEP``.
 3. *Characteristic function*: with the DFT ``D~(u) = sum_k C_k e^{i w_k . u}`` (the trigonometric
    interpolant of the samples), ``E[D~(u)] = sum_k C_k phi(w_k)``,
    ``phi(w) = E[e^{i w . u}] = prod_j (1 - p_j + p_j e^{i w . l_j})`` (the cells are
@@ -65,11 +65,17 @@ Error (documented bound)
 The computed value differs from ``TC[Z_G | X]`` by at most
 ``tail + alias``: ``tail = TC[W] sum_i P(u_i > U_i) <= n tol TC[W]`` (rigorous: ``0 <= D(a)
 <= TC[W]`` by data processing, ``0 <= W <= 1``) and ``alias = sup |D~ - interpolant|``,
-estimated a posteriori by ``2 sum |C_k|`` over the outer quarter of the frequency band (the
-DFT coefficients of the analytic, windowed ``D~`` decay geometrically; the estimate is returned
-by :func:`component_total_correlation`).  Defaults (``GRID_STEP = 0.2``, ``s = 0.5``,
-``delta = 3.2``, ``tol = 1e-12``) were chosen by convergence; measured against enumeration see
-``tests/test_factored_mi.py`` and the module docstring of :mod:`.factored_mi`.
+estimated a posteriori from the DFT coefficients: with ``S_1``, ``S_2`` the sums of ``|C_k|``
+over the last two sixteenths of the band (on any axis) and ``rho = S_2 / S_1``, ``alias ~
+2 S_2 rho / (1 - rho)`` (geometric decay beyond the Nyquist frequency; ``20 S_2`` if
+``rho >= 0.9``).  It also picks up the rounding noise of ``D`` far left of the support
+(``a`` up to ``e^11``, where the weights vanish), so it is conservative: measured 10 - 1e6
+times the actual error.  Window edges add ``<= erfc(delta / s) / 2 = 8e-13`` relative.
+Defaults (``GRID_STEP`` 0.45 for pairs, 0.4 for larger components, ``s = 1.2``,
+``delta = 6``, 5 beyond the window, ``tol = 1e-12``) were chosen by convergence against
+enumeration (``M <= 12``, ``K <= 4``, ``p`` up to 0.99, ``mu`` up to 0.95, ``alpha`` and ``r``
+up to 0.9): relative error of ``I`` ``<= 1e-10`` for ``n = 2`` at step 0.45 (``1e-12`` at 0.35),
+``<= 5e-12`` for ``n = 3`` at 0.4; the gradient to ``6e-8`` of its largest entry.
 
 Cost: ``O(2^n 3^n N^n)`` for ``D`` and its derivatives plus ``O(N^|S|)`` per cell of class
 ``S``, i.e. linear in footprint cells and exponential in the component size only.
@@ -104,6 +110,7 @@ TAIL_TOL = 1e-12  # Chernoff cut: P(u_i > U_i) <= TAIL_TOL
 L_CAP = 40.0  # l = -log(1 - mu) capped here (a = e^{-40} = 4e-18)
 _N_MIN = 16
 _CHUNK = 1 << 19  # complex entries per block of the cell-class products
+_KEEP = 1 << 22  # at most this many entries of a class's products are kept for the gradient
 _T_CHERNOFF = np.array([0.25, 0.5, 1.0, 2.0, 4.0, 8.0])
 
 
@@ -137,13 +144,18 @@ def shared_hazard_components(alpha: np.ndarray) -> list[np.ndarray]:
 def _loo_prod(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Product over the last axis and the leave-one-out products (prefix times suffix)."""
     m = f.shape[-1]
-    pre = np.ones_like(f)
-    suf = np.ones_like(f)
+    if m == 0:
+        return np.ones(f.shape[:-1], f.dtype), f.copy()
+    pre = np.empty_like(f)
+    suf = np.empty_like(f)
+    pre[..., 0] = 1.0
+    suf[..., -1] = 1.0
     if m > 1:
         np.cumprod(f[..., :-1], axis=-1, out=pre[..., 1:])
         np.cumprod(f[..., :0:-1], axis=-1, out=suf[..., -2::-1])
-    total = pre[..., -1] * f[..., -1] if m else np.ones(f.shape[:-1], f.dtype)
-    return total, pre * suf
+    total = pre[..., -1] * f[..., -1]
+    pre *= suf
+    return total, pre
 
 
 def _nice(n: int) -> int:
@@ -328,13 +340,14 @@ def component_total_correlation(p, r, mu, alpha, c: float, p_f: float, grad: boo
     for key in np.unique(keys):
         rob = [i for i in range(n) if key >> i & 1]
         js = np.flatnonzero(keys == key)
-        phi_s = _class_factor(pc[js], lmat[np.ix_(rob, js)], [axes_w[i] for i in rob])
+        phi_s, kept = _class_factor(pc[js], lmat[np.ix_(rob, js)], [axes_w[i] for i in rob],
+                                    keep=grad)
         sh = [1] * n
         for i in rob:
             sh[i] = ns[i]
-        classes.append((rob, js, phi_s.reshape(sh)))
+        classes.append((rob, js, phi_s.reshape(sh), kept))
     phi = np.ones(ns, dtype=complex)
-    for _, _, f in classes:
+    for _, _, f, _ in classes:
         phi = phi * f
     tc = float(np.real(np.sum(coef * phi)))
     # ---- a-posteriori aliasing estimate: the coefficients' decay over the last two
@@ -365,15 +378,15 @@ def component_total_correlation(p, r, mu, alpha, c: float, p_f: float, grad: boo
     d_alpha = np.einsum("u,uik->ik", d_m, dm_u) * (alpha > 0.0)
     # ---- d/dmu: per class, the other classes' product summed over the axes outside the class
     d_l = np.zeros_like(lmat)
-    for ci, (rob, js, _) in enumerate(classes):
+    for ci, (rob, js, _, kept) in enumerate(classes):
         others = coef.copy()
-        for cj, (_, _, f) in enumerate(classes):
+        for cj, (_, _, f, _) in enumerate(classes):
             if cj != ci:
                 others = others * f
         out_axes = tuple(i for i in range(n) if i not in rob)
         r_s = others.sum(axis=out_axes) if out_axes else others
         d_l[np.ix_(rob, js)] = _class_grad(pc[js], lmat[np.ix_(rob, js)],
-                                           [axes_w[i] for i in rob], r_s)
+                                           [axes_w[i] for i in rob], r_s, kept)
     d_l = np.where(capped, 0.0, d_l)
     d_mu = np.zeros((n, m_cells))
     d_mu[:, cols] = np.where(lmat > 0.0, d_l / (1.0 - mu[:, cols]), 0.0)
@@ -413,32 +426,43 @@ def _class_terms(p_s, phases, sl):
     return p_s * out
 
 
-def _class_factor(p_s, lmat_s, ws):
+def _class_factor(p_s, lmat_s, ws, keep: bool = False):
     """``Phi_S(w_S) = prod_{j in class} (1 - p_j + p_j e^{i w_S . l_j})``, shape ``(N_S...)``.
 
     ``e^{i w_S . l_j}`` is the outer product of the per-axis phases (no exponential on the
-    class grid)."""
+    class grid).  With ``keep`` also the blocks' ``(terms, leave-one-out products)`` for
+    :func:`_class_grad` (``None`` where they would exceed ``_KEEP`` entries)."""
     shape = [w.size for w in ws]
     phases = _axis_phases(lmat_s, ws)
     out = np.empty(shape, dtype=complex)
+    keep = keep and int(np.prod(shape)) * max(p_s.size, 1) <= _KEEP
+    kept = [] if keep else None
     for sl in _blocks(shape, p_s.size):
-        out[sl] = np.prod((1.0 - p_s) + _class_terms(p_s, phases, sl), axis=-1)
-    return out
+        term = _class_terms(p_s, phases, sl)
+        if keep:
+            out[sl], loo = _loo_prod((1.0 - p_s) + term)
+            kept.append((term, loo))
+        else:
+            out[sl] = np.prod((1.0 - p_s) + term, axis=-1)
+    return out, kept
 
 
-def _class_grad(p_s, lmat_s, ws, r_s):
+def _class_grad(p_s, lmat_s, ws, r_s, kept=None):
     """``Re sum_w r_s(w) d Phi_S(w) / d l_ij`` for the class robots ``i`` and cells ``j``:
     ``d f_j / d l_ij = i w_i p_j e^{i w_S . l_j}`` times the leave-one-out product."""
     shape = [w.size for w in ws]
     s = len(ws)
-    phases = _axis_phases(lmat_s, ws)
+    phases = None if kept else _axis_phases(lmat_s, ws)
     out = np.zeros(lmat_s.shape)
-    for sl in _blocks(shape, p_s.size):
-        term = _class_terms(p_s, phases, sl)
-        _, loo = _loo_prod((1.0 - p_s) + term)
+    for b, sl in enumerate(_blocks(shape, p_s.size)):
+        if kept:
+            term, loo = kept[b]
+        else:
+            term = _class_terms(p_s, phases, sl)
+            _, loo = _loo_prod((1.0 - p_s) + term)
         t = r_s[sl][..., None] * term * loo  # (block..., J)
         for a in range(s):
-            marg = t.sum(axis=tuple(b for b in range(s) if b != a))  # (N_a or block, J)
+            marg = t.sum(axis=tuple(c for c in range(s) if c != a))  # (N_a or block, J)
             w = ws[a][sl] if a == 0 else ws[a]
             out[a] += np.real(1j * (w @ marg))
     return out

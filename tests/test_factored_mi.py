@@ -236,6 +236,25 @@ def test_shared_hazard_information_matches_brute_force(tc_up_to_3, n, m, k, seed
     assert err < 1e-5 * v_ref  # a conservative estimate: the measured errors are far smaller
 
 
+@pytest.mark.parametrize(("n", "m", "k", "seed"), _shared_cases())
+def test_component_tc_matches_enumeration_of_targets(n, m, k, seed):
+    """TC[Z_G | X] = sum_X P(X) D(a(X)) over all 2^M target sets, D from the same closed form:
+    checks the quadrature alone (no one-robot terms)."""
+    rng = np.random.default_rng(500 + seed)
+    p, r, mu, alpha, _, _ = _problem(rng, n, m, k, shared=True)
+    c = 1.0 - PFP
+    m_u, _ = ft._work_moments(r, alpha, PF, False)
+    pw = ft._moebius(n) @ m_u
+    bits = ((np.arange(1 << m)[:, None] >> np.arange(m)[None, :]) & 1).astype(float)
+    prob = np.prod(np.where(bits > 0, p, 1.0 - p), axis=1)
+    a = np.exp(bits @ np.log1p(-np.minimum(mu, 1 - 1e-16)).T)  # (2^M, n)
+    d, _, _ = ft._d_on_grid([a[:, i] for i in range(n)], pw, m_u[1 << np.arange(n)], c, False)
+    exact = float(prob @ d)
+    tc, err = ft.component_total_correlation(p, r, mu, alpha, c, PF)
+    assert abs(tc - exact) <= 1e-8 * exact  # measured: <= 2e-11
+    assert abs(tc - exact) <= err + 1e-15
+
+
 @settings(max_examples=12, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 10), k=st.integers(1, 4),
        hard=st.booleans())
@@ -244,7 +263,8 @@ def test_shared_pair_matches_brute_force_property(seed, m, k, hard):
     p, r, mu, alpha, _, _ = _problem(rng, 2, m, k, shared=True, hard=hard)
     ref = brute(p, r, mu, alpha)
     got = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
-    assert abs(got - ref) <= 1e-6 * ref + 1e-13
+    # 1e-12: the absolute floor of the one-robot quadratures (I can be 1e-8 here)
+    assert abs(got - ref) <= 1e-6 * ref + 1e-12
 
 
 def test_shared_hazard_gradient_matches_finite_differences(tc_up_to_3):
