@@ -100,9 +100,10 @@ def main() -> None:
                 fm.TC_MAX_ROBOTS = 0
                 t_fact = _best(fm.clique_information, p, r, mu, alpha, repeat=3, number=1)
                 fm.TC_MAX_ROBOTS = n
-                t0 = _best(fm.clique_information, p, r, mu, alpha, repeat=3, number=1)
+                reps = 1 if n == 3 else 3
+                t0 = _best(fm.clique_information, p, r, mu, alpha, repeat=reps, number=1)
                 t1 = _best(fm.clique_information_and_gradient, p, r, mu, alpha, dmu, dal,
-                           repeat=2 if n == 3 else 3, number=1)
+                           repeat=reps, number=1)
                 info = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
             finally:
                 fm.TC_MAX_ROBOTS = saved

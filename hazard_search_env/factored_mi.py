@@ -77,13 +77,15 @@ not bounded a priori (the Gauss-Legendre panels and the step 0.4 were chosen by 
 Shared hazards: the omitted ``TC`` was, on the same stress generator with every ``alpha`` in
 ``[0, 0.9]``, 0.3 % - 12 % of ``I`` at ``n = 2``, 5 % - 88 % at ``n = 3`` and up to 100 % at
 ``n = 4``.  With :mod:`.factored_tc` (measured against enumeration, ``M <= 12``, ``K <= 4``,
-hard regime, ``n = 2`` and ``3``): relative error of ``I`` at most ``5e-10`` (``n = 2``:
-``<= 1e-10``), gradient error at most ``6e-8`` of the largest entry; central differences
-agree to ``2e-10``.  The truncation bound of :mod:`.factored_tc` (rigorous Chernoff tail plus
+hard regime, 30 cases at ``n = 2``, 12 at ``n = 3``): relative error of ``I`` at most
+``1.8e-10`` (``n = 2``) and ``6e-12`` (``n = 3``), gradient error at most ``1.3e-8``
+(``n = 2``) and ``2e-10`` (``n = 3``) of the largest entry; central differences (step
+``1e-5``) agree to ``2e-10``; ``TC`` alone against enumeration of the target sets to
+``2e-11`` relative.  The truncation bound of :mod:`.factored_tc` (rigorous Chernoff tail plus
 an a-posteriori aliasing estimate, conservative by 10 - 1e6) is returned by
 :func:`total_correlation`.  Components of 3 or more robots are not computed inside
-:func:`clique_information` (``n = 3`` costs about 0.1 s per value and 1-2 s per gradient at
-``M = 100``); in the paper world most cliques that share a hazard are one component of all 4
+:func:`clique_information` (``n = 3`` costs about 0.8 s per value and 2.3 s per gradient at
+``M = 100`` against 6 ms and 16 ms for a pair; ``benchmarks/bench_factored_mi.py``); in the paper world most cliques that share a hazard are one component of all 4
 robots, which keep ``I_fact``.
 
 Cost: about 126 moment evaluations per robot and cell (8 integer, 30 real, 30 complex

@@ -74,8 +74,8 @@ times the actual error.  Window edges add ``<= erfc(delta / s) / 2 = 8e-13`` rel
 Defaults (``GRID_STEP`` 0.45 for pairs, 0.4 for larger components, ``s = 1.2``,
 ``delta = 6``, 5 beyond the window, ``tol = 1e-12``) were chosen by convergence against
 enumeration (``M <= 12``, ``K <= 4``, ``p`` up to 0.99, ``mu`` up to 0.95, ``alpha`` and ``r``
-up to 0.9): relative error of ``I`` ``<= 1e-10`` for ``n = 2`` at step 0.45 (``1e-12`` at 0.35),
-``<= 5e-12`` for ``n = 3`` at 0.4; the gradient to ``6e-8`` of its largest entry.
+up to 0.9): relative error of ``I`` ``<= 1.8e-10`` for ``n = 2`` at step 0.45 (``1e-12`` at
+0.35), ``<= 6e-12`` for ``n = 3`` at 0.4; the gradient to ``1.3e-8`` of its largest entry.
 
 Cost: ``O(2^n 3^n N^n)`` for ``D`` and its derivatives plus ``O(N^|S|)`` per cell of class
 ``S``, i.e. linear in footprint cells and exponential in the component size only.
