@@ -110,7 +110,7 @@ TAIL_TOL = 1e-12  # Chernoff cut: P(u_i > U_i) <= TAIL_TOL
 L_CAP = 40.0  # l = -log(1 - mu) capped here (a = e^{-40} = 4e-18)
 _N_MIN = 16
 _CHUNK = 1 << 19  # complex entries per block of the cell-class products
-_KEEP = 1 << 22  # at most this many entries of a class's products are kept for the gradient
+_KEEP = 1 << 21  # at most this many entries of a class's products are kept for the gradient
 _T_CHERNOFF = np.array([0.25, 0.5, 1.0, 2.0, 4.0, 8.0])
 
 
@@ -389,7 +389,8 @@ def component_total_correlation(p, r, mu, alpha, c: float, p_f: float, grad: boo
                                            [axes_w[i] for i in rob], r_s, kept)
     d_l = np.where(capped, 0.0, d_l)
     d_mu = np.zeros((n, m_cells))
-    d_mu[:, cols] = np.where(lmat > 0.0, d_l / (1.0 - mu[:, cols]), 0.0)
+    keep_l = (lmat > 0.0) & ~capped
+    d_mu[:, cols] = np.where(keep_l, d_l / np.where(keep_l, 1.0 - mu[:, cols], 1.0), 0.0)
     return tc, err, d_mu, d_alpha
 
 

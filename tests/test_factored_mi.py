@@ -344,6 +344,10 @@ def test_total_correlation_chernoff_cut_and_edges():
     r_e, al_e = np.array([0.5, 0.2]), np.array([[0.9, 0.4], [0.8, 0.0]])
     got = fm.clique_information(p_e, r_e, mu_e, al_e, p_fp=PFP, p_f=PF)
     assert got == pytest.approx(brute(p_e, r_e, mu_e, al_e), rel=1e-6)
+    with np.errstate(all="raise"):
+        _, g_mu, g_al = ft.component_total_correlation(p_e, r_e, mu_e, al_e, c, PF, grad=True)[1:]
+    assert np.all(np.isfinite(g_mu)) and np.all(np.isfinite(g_al))
+    assert g_mu[0, 0] == 0.0 and g_mu[1, 1] == 0.0  # mu = 1: l capped, derivative taken as 0
     with pytest.raises(ValueError, match="alpha: a shared-hazard component"):
         fm.total_correlation(np.full(3, 0.1), np.full(1, 0.5), np.full((4, 3), 0.5),
                              np.full((4, 1), 0.5), p_fp=PFP, p_f=PF)
