@@ -85,8 +85,9 @@ hard regime, 30 cases at ``n = 2``, 12 at ``n = 3``): relative error of ``I`` at
 an a-posteriori aliasing estimate, conservative by 10 - 1e6) is returned by
 :func:`total_correlation`.  Components of 3 or more robots are not computed inside
 :func:`clique_information` (``n = 3`` costs about 0.8 s per value and 2.3 s per gradient at
-``M = 100`` against 6 ms and 16 ms for a pair; ``benchmarks/bench_factored_mi.py``); in the paper world most cliques that share a hazard are one component of all 4
-robots, which keep ``I_fact``.
+``M = 100`` against 6 ms and 16 ms for a pair; ``benchmarks/bench_factored_mi.py``); in the
+paper world most cliques that share a hazard are one component of all 4 robots, which keep
+``I_fact`` (there ``TC`` of pairs was below ``1.2e-7`` of ``I_fact``).
 
 Cost: about 126 moment evaluations per robot and cell (8 integer, 30 real, 30 complex
 Gauss-Legendre, 48 complex Mellin-Barnes computed by repeated multiplication), plus
