@@ -16,6 +16,9 @@ the two are compared on what they share:
 * for pairs that share a hazard cell: the shared hazard's correlation ``TC[Z | X]`` (which
   :func:`~hazard_search_env.factored_mi.clique_information` now computes for pairs) and its
   cheap upper bound ``TC[W]``, each relative to ``I_fact = I - TC`` (the value without it);
+* every step, all robots as one clique: where a group of 3 or more robots shares hazard cells
+  (its ``TC[Z | X]`` is omitted), the certificate ``B`` of
+  :func:`~hazard_search_env.factored_mi.clique_information_with_bound` relative to the value;
 * the final OSPA of each belief's estimate.
 
 Prints a table (means over seeds of the per-episode mean / final values) and writes it to
@@ -55,7 +58,7 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
     grid = PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
                                   config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
     haz_max, haz_mean, map_max, card, mi_rel, mi_abs = [], [], [], [], [], []
-    pair_rel, tc_share, tc_exact = [], [], []
+    pair_rel, tc_share, tc_exact, cert = [], [], [], []
     while env.agents:
         acts = policy.act({a: env.view(a) for a in obs}, obs)
         obs, *_ = env.step(acts)
@@ -88,6 +91,9 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
                 if tcw > 0.0 and i_fact > 1e-3:
                     tc_share.append(tcw / i_fact)
                     tc_exact.append(tcz / i_fact)
+        low, bound = _factored_clique(fact, q_next)
+        if bound > 0.0 and low > 1e-3:  # a group of 3+ robots shares hazards: TC omitted
+            cert.append(bound / low)
     truth = env.world.targets
     return {
         "seed": seed,
@@ -100,6 +106,10 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
         "tc_exact": float(np.median(tc_exact)) if tc_exact else float("nan"),
         "tc_exact_max": float(np.max(tc_exact)) if tc_exact else float("nan"),
         "tc_pairs": len(tc_share),
+        "cert_n": len(cert),
+        "cert_med": float(np.median(cert)) if cert else float("nan"),
+        "cert_ok": float(np.mean(np.array(cert) <= 1e-6)) if cert else float("nan"),
+        "cert_max": float(np.max(cert)) if cert else float("nan"),
         "ospa_exact": float(ospa_and_gospa(exact.map_positions(), truth)[0]),
         "ospa_factored": float(ospa_and_gospa(fact.map_positions(), truth)[0]),
     }
@@ -121,6 +131,20 @@ def _factored_pair(belief: FactoredBelief, q: np.ndarray) -> tuple[float, float,
     return pair, factored_mi.hazard_correlation_bound(r, alpha, p_f=c.p_f), tc
 
 
+def _factored_clique(belief: FactoredBelief, q: np.ndarray) -> tuple[float, float]:
+    """``clique_information_with_bound`` of all robots at ``q (n, 2)`` as one clique: the value
+    ``L`` and the certificate ``B`` (``L <= I <= L + B``; ``B > 0`` only when a group of more
+    than ``TC_MAX_ROBOTS`` robots shares hazard cells, whose ``TC[Z | X]`` ``L`` omits)."""
+    c = belief.config
+    t_rows, h_rows = belief.target_rows(q), belief.hazard_rows(q)
+    t_lab = np.unique(t_rows.cells[(t_rows.cells >= 0) & (t_rows.values > 0)])
+    h_lab = np.unique(h_rows.cells[(h_rows.cells >= 0) & (h_rows.values > 0)])
+    mu = belief.mu(q)[:, t_lab]
+    alpha = belief.alpha(q)[:, h_lab]
+    p, r = belief.target_occupancy()[t_lab], belief.hazard_occupancy()[h_lab]
+    return factored_mi.clique_information_with_bound(p, r, mu, alpha, p_fp=c.p_fp, p_f=c.p_f)
+
+
 COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
            ("hazard_mean", "mean difference of P(k in H)"),
            ("map_max", "largest difference of targets per 2.5 m pixel"),
@@ -132,6 +156,10 @@ COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
            ("tc_exact", "median TC[Z | X] / I_fact (same pairs)"),
            ("tc_exact_max", "largest TC[Z | X] / I_fact (same pairs)"),
            ("tc_pairs", "pairs sharing a hazard cell (per episode)"),
+           ("cert_n", "steps whose all-robot clique has a hazard-sharing group of 3+ (TC omitted)"),
+           ("cert_med", "median certificate B / I of those cliques (I <= L + B)"),
+           ("cert_ok", "share of those cliques certified to 1e-6 relative"),
+           ("cert_max", "largest certificate B / I"),
            ("ospa_exact", "final OSPA exact (m)"), ("ospa_factored", "final OSPA factored (m)"))
 
 

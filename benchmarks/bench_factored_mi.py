@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from hazard_search_env import factored_mi as fm
+from hazard_search_env import factored_tc_bound as tb
 
 PFP, PF = 0.01, 0.001
 
@@ -113,6 +114,20 @@ def main() -> None:
                   f" {tc / info:7.3f}")
     print(f"(clique_information computes TC for components of at most TC_MAX_ROBOTS = "
           f"{fm.TC_MAX_ROBOTS} robots)")
+    print()
+    print("certificate of an omitted component (factored_tc_bound.component_tc_bound, ms):")
+    print(f"{'n':>3} {'M':>5} {'bound':>8} {'bound/TC[W]':>12}")
+    for n in (3, 4, 6):
+        for m in (100, 300):
+            p = np.where(rng.random(m) < 0.95, 0.003, rng.uniform(0.1, 0.9, m))
+            mu = rng.uniform(0.0, 0.95, (n, m))
+            r = rng.uniform(0.0, 0.3, 12)
+            alpha = rng.uniform(0.05, 0.9, (n, 12))
+            t = _best(lambda *a, p_fp, p_f: tb.component_tc_bound(*a, 1.0 - p_fp, p_f),
+                      p, r, mu, alpha)
+            bound = tb.component_tc_bound(p, r, mu, alpha, 1.0 - PFP, PF)
+            tcw = fm.hazard_correlation_bound(r, alpha, p_f=PF)
+            print(f"{n:>3} {m:>5} {t:8.3f} {bound / tcw:12.3g}")
     print()
     p = np.where(rng.random(300) < 0.95, 0.003, rng.uniform(0.1, 0.9, 300))
     mu = rng.uniform(0.0, 0.95, (2, 300))

@@ -62,7 +62,9 @@ splits the information into
   more robots is **omitted**, and the result is a lower bound (``I_fact`` plus the computed
   components), ``<= I <= result + TC[W]`` with :func:`hazard_correlation_bound`.
   :func:`total_correlation` computes ``TC`` for components of up to 3 robots with its error
-  bound.
+  bound, and :func:`clique_information_with_bound` returns the value with a rigorous bound on
+  what the omitted components contribute (:mod:`.factored_tc_bound`, a chi-square identity,
+  ``O(n M)``).
 
 Measured accuracy (against enumeration of all ``2^M`` target and ``2^K`` hazard configurations
 with :func:`hazard_search_env.mi.mutual_information_and_gradient`; ``M <= 12``, ``K <= 4``,
@@ -103,7 +105,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import factored_tc
+from . import factored_tc, factored_tc_bound
 from ._validation import as_float_array, check_probability_array, check_scalar
 
 __all__ = [
@@ -115,6 +117,7 @@ __all__ = [
     "shared_hazard_robots",
     "hazard_correlation_bound",
     "total_correlation",
+    "clique_information_with_bound",
     "TC_MAX_ROBOTS",
 ]
 
@@ -689,6 +692,23 @@ def total_correlation(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
         t, e = factored_tc.component_total_correlation(p, r, mu[g], alpha[g], 1.0 - p_fp, p_f)
         tc, err = tc + t, err + e
     return max(tc, 0.0), err
+
+
+def clique_information_with_bound(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
+    """:func:`clique_information` ``L`` and a rigorous bound ``B`` with ``L <= I <= L + B``.
+
+    ``B`` sums, over the shared-hazard components of more than ``TC_MAX_ROBOTS`` robots (whose
+    ``TC[Z_G | X]`` ``L`` omits), the bound of
+    :func:`hazard_search_env.factored_tc_bound.component_tc_bound` (the readings' chi-square
+    identity with Hoelder and Chernoff bounds, ``O(n M + 4^n)``); ``B = 0`` when ``L`` is exact
+    (no component is omitted; the quadratures' own errors are documented in the module).
+    Arguments as in :func:`clique_information`.
+    """
+    p, r, mu, alpha, p_fp, p_f = _check_common(p, r, mu, alpha, p_fp, p_f, rowwise=False)
+    value = _clique(p, r, mu, alpha, None, None, p_fp, p_f)
+    bound = sum(factored_tc_bound.component_tc_bound(p, r, mu[g], alpha[g], 1.0 - p_fp, p_f)
+                for g in factored_tc.shared_hazard_components(alpha) if g.size > TC_MAX_ROBOTS)
+    return value, float(bound)
 
 
 def pair_correlation_and_gradient(p, r, mu, alpha, dmu, dalpha, *, p_fp, p_f

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from hazard_search_env import factored_mi as fm
 from hazard_search_env import factored_tc as ft
+from hazard_search_env import factored_tc_bound as tb
 from hazard_search_env import mi
 
 PFP, PF = 0.01, 0.001
@@ -393,3 +394,79 @@ def test_validation():
     with pytest.raises(ValueError, match="exactly 2 robots"):
         fm.pair_correlation_and_gradient(p, r, mu[:1], alpha[:1], np.zeros((1, 3, 2)),
                                          np.zeros((1, 2, 2)), **kw)
+
+
+# ---- the certificate for components fm does not compute (factored_tc_bound) --------------
+
+
+def test_chi_square_identity_matches_the_direct_sum():
+    """chi^2(P_x(Z) || prod_i P_x(z_i)) = sum_{|T| >= 2} c_T^2 prod_T gamma_i, and TC(x) <=
+    log(1 + chi^2), at fixed a, against the sum over all readings and working sets."""
+    rng = np.random.default_rng(900)
+    c = 1.0 - PFP
+    for n in (2, 3, 4):
+        _, r, _, alpha, _, _ = _problem(rng, n, 4, 3, shared=True)
+        m_u, _ = ft._work_moments(r, alpha, PF, False)
+        pw = ft._moebius(n) @ m_u
+        m1 = m_u[1 << np.arange(n)]
+        mem = ft._members(n)
+        b = 1.0 - c * rng.uniform(0.0, 1.0, n)
+        pz = np.array([sum(pw[w] * np.prod(np.where(mem[z] > 0, mem[w] * b, 1 - mem[w] * b))
+                           for w in range(1 << n)) for z in range(1 << n)])
+        qz = np.prod(np.where(mem > 0, m1 * b, 1 - m1 * b), axis=1)
+        chi = float(np.sum(pz**2 / qz) - 1.0)
+        assert tb.chi_square(b, pw, m1) == pytest.approx(chi, rel=1e-10)
+        d, _, _ = ft._d_on_grid([np.array([(1 - bi) / c]) for bi in b], pw, m1, c, False)
+        assert float(pz @ np.log(pz / qz)) == pytest.approx(float(d[0]), rel=1e-10)
+        assert float(d[0]) <= np.log1p(chi)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("hard", [True, False])
+def test_certificate_bounds_the_omitted_tc(monkeypatch, n, seed, hard):
+    """With TC omitted (TC_MAX_ROBOTS = 1), L <= I <= L + B against enumeration; measured on
+    these stress cases B / TC is 3 - 250 (the real paper-world states: README)."""
+    monkeypatch.setattr(fm, "TC_MAX_ROBOTS", 1)
+    rng = np.random.default_rng(950 + 10 * n + seed)
+    p, r, mu, alpha, _, _ = _problem(rng, n, 9, 3, shared=True, hard=hard)
+    ref = brute(p, r, mu, alpha)
+    low, bound = fm.clique_information_with_bound(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    assert low == fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    assert low <= ref + 1e-12
+    assert ref <= low + bound + 1e-12
+    assert bound > 0.0
+
+
+def test_certificate_is_zero_when_nothing_is_omitted_and_tight_for_rare_failures():
+    rng = np.random.default_rng(990)
+    p, r, mu, alpha, _, _ = _problem(rng, 2, 8, 3, shared=True)
+    value, bound = fm.clique_information_with_bound(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    assert bound == 0.0 and value == fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    # weak, rare shared hazards (the common case): the certificate is orders of magnitude
+    # below TC[W] and above the true TC
+    c = 1.0 - PFP
+    p, r, mu, alpha, _, _ = _problem(rng, 3, 9, 3, shared=True, hard=False)
+    r, alpha = r * 0.02, alpha * 0.1
+    tc, _ = fm.total_correlation(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    bound = tb.component_tc_bound(p, r, mu, alpha, c, PF)
+    assert tc <= bound <= 1e-2 * fm.hazard_correlation_bound(r, alpha, p_f=PF)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(1, 4), mu_max=st.floats(0.0, 1.0))
+def test_gamma_moment_bound_is_an_upper_bound(seed, k, mu_max):
+    """E[gamma^k] <= the Chernoff/Riemann bound, against enumeration of 2^M target sets
+    (mu up to 1, p in {0, 1} included)."""
+    rng = np.random.default_rng(seed)
+    m_cells = 8
+    p = rng.choice([0.0, 1.0, 0.5, 0.05, 0.9], m_cells)
+    mu = rng.uniform(0.0, mu_max, m_cells) * (rng.random(m_cells) < 0.8)
+    w, c = float(rng.uniform(0.5, 0.9999)), 1.0 - PFP
+    bits = ((np.arange(1 << m_cells)[:, None] >> np.arange(m_cells)[None, :]) & 1) > 0
+    prob = np.prod(np.where(bits, p, 1.0 - p), axis=1)
+    a = np.prod(np.where(bits, 1.0 - mu, 1.0), axis=1)
+    b = 1.0 - c * a
+    exact = float(prob @ (b / (w * (1.0 - w * b))) ** k)
+    got = tb.gamma_moment_bound(p, mu, w, c, 4)[k]
+    assert exact <= got * (1 + 1e-12)
