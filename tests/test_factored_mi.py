@@ -451,6 +451,11 @@ def test_certificate_is_zero_when_nothing_is_omitted_and_tight_for_rare_failures
     tc, _ = fm.total_correlation(p, r, mu, alpha, p_fp=PFP, p_f=PF)
     bound = tb.component_tc_bound(p, r, mu, alpha, c, PF)
     assert tc <= bound <= 1e-2 * fm.hazard_correlation_bound(r, alpha, p_f=PF)
+    # a robot that surely fails (alpha = r = 1) drops out, bounded by its reading's entropy
+    r2, alpha2 = np.append(r, 1.0), np.hstack([alpha, [[1.0], [0.0], [0.0]]])
+    sure = tb.component_tc_bound(p, r2, mu, alpha2, c, PF)
+    rest = tb.component_tc_bound(p, r2, mu[1:], alpha2[1:], c, PF)
+    assert np.isfinite(sure) and rest <= sure <= rest + 1e-250
 
 
 @settings(max_examples=25, deadline=None)
