@@ -190,8 +190,9 @@ class ExactBelief:
         self._failure = c.failure  # eq. 2 with alpha (eq. 7)
         self._cache: dict[object, tuple[object, object]] = {}
         self._memo = ModelMemo() if memo is None else memo
-        #: under ``batch_invariant``, each filter's current epoch (:mod:`.exact_sums`)
-        self._epochs: dict[str, EpochPosterior] = {}
+        #: under ``batch_invariant``, each filter's current epoch (:mod:`.exact_sums`) and the
+        #: version of the distribution it made (the epoch holds while they match)
+        self._epochs: dict[str, tuple[EpochPosterior, object]] = {}
 
     # ---- state and version ------------------------------------------------------------------
     @property
@@ -376,8 +377,8 @@ class ExactBelief:
         exact integer sums (:class:`.exact_sums.EpochPosterior`).  An epoch lasts while the
         distribution is the one this method last returned; any other change (adaptation, an
         assignment, an in-place update) starts a new epoch from the distribution as it is."""
-        epoch = self._epochs.get(name)
-        if epoch is None or epoch.stamp != dist.version:
+        epoch, made = self._epochs.get(name, (None, None))
+        if epoch is None or made != dist.version:
             epoch = EpochPosterior(dist.probs)
         ll = np.stack([self._memo.likelihood(  # one reading's row, shared by the beliefs
             (name, model, k_max, grid.structure, (key,), "log"),
@@ -386,8 +387,7 @@ class ExactBelief:
         epoch = epoch.add(ll)
         new = rfs.RFSDistribution._from_canonical(dist.n_cells, dist.max_size,
                                                   epoch.probabilities())
-        epoch.stamp = new.version
-        self._epochs[name] = epoch
+        self._epochs[name] = (epoch, new.version)
         return new
 
     # ---- grid adaptation (Sec. V-A, Fig. 3) -------------------------------------------------
@@ -477,22 +477,22 @@ class ExactBelief:
         new.log = list(self.log)
         new.keys = set(self.keys)
         new._cache = dict(self._cache)  # same state, same version: cached values stay valid
-        new._epochs = dict(self._epochs)  # epochs are immutable (but for their stamp)
+        new._epochs = dict(self._epochs)  # epochs are immutable; the copy keeps the versions
         return new
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_cache"] = {}  # versions are process-local stamps
         # an epoch survives pickling when it still belongs to its distribution
-        state["_epochs"] = {k: e for k, e in self._epochs.items()
-                            if e.stamp == getattr(self, "_" + k).version}
+        state["_epochs"] = {k: e for k, (e, made) in self._epochs.items()
+                            if made == getattr(self, "_" + k).version}
         return state
 
     def __setstate__(self, state: dict) -> None:
         state.setdefault("_epochs", {})
         self.__dict__.update(state)
-        for k, e in self._epochs.items():  # the distributions were unpickled with new versions
-            e.stamp = getattr(self, "_" + k).version
+        # the distributions were unpickled with new versions: pair each epoch with its own
+        self._epochs = {k: (e, getattr(self, "_" + k).version) for k, e in self._epochs.items()}
 
 
 #: The exact belief's earlier name.

@@ -87,18 +87,16 @@ class EpochPosterior:
     ----------
     prior : array_like, shape (S,)
         ``phi_0``, non-negative with a positive sum (copied).
-    stamp : object
-        An opaque tag of the distribution this epoch belongs to (the owner compares it with
-        its distribution's version to tell whether the epoch still holds).
 
     Notes
     -----
-    Immutable: :meth:`add` returns a new epoch, so copies of a belief may share one.
+    Immutable (its arrays are read-only and :meth:`add` returns a new epoch), so copies of a
+    belief may share one.  Which distribution an epoch belongs to is the owner's record.
     """
 
-    __slots__ = ("prior", "sums", "dead", "stamp")
+    __slots__ = ("prior", "sums", "dead")
 
-    def __init__(self, prior, stamp: object = None) -> None:
+    def __init__(self, prior) -> None:
         p = np.array(prior, dtype=np.float64)
         if p.ndim != 1 or not np.all(np.isfinite(p)) or np.any(p < 0) or not p.sum() > 0:
             raise ValueError("prior must be a 1-D array of finite non-negative weights with a "
@@ -107,7 +105,8 @@ class EpochPosterior:
         self.prior = p
         self.sums = np.zeros(p.shape[0], dtype=np.int64)
         self.dead = p == 0
-        self.stamp = stamp
+        self.dead.flags.writeable = False
+        self.sums.flags.writeable = False
 
     def add(self, log_likelihood) -> EpochPosterior:
         """The epoch with readings of ``log_likelihood (n, S)`` added (see
@@ -122,7 +121,9 @@ class EpochPosterior:
             raise ValueError("the readings' likelihood is zero on every set with positive "
                              "prior probability: the update is undefined")
         sums = self.sums + total  # in (-2^63, 2^62): no wrap
+        sums[dead] = 0  # dead for good: their sums are never used, so they never drift
         sums -= sums[~dead].max()
+        sums[dead] = 0
         low = sums[~dead].min()
         if low < _FLOOR:
             raise OverflowError(
@@ -134,15 +135,14 @@ class EpochPosterior:
         dead.flags.writeable = False
         new.sums = sums
         new.dead = dead
-        new.stamp = self.stamp
         return new
 
     def probabilities(self) -> np.ndarray:
         """``phi`` (a new array, summing to 1): ``phi_0 exp(2^-40 sums)`` on the live sets,
         normalized; a deterministic function of ``(phi_0, sums, dead)``."""
-        w = np.exp(self.sums.astype(np.float64) * (1.0 / _SCALE))
-        w *= self.prior
-        w[self.dead] = 0.0
+        w = np.zeros(self.sums.shape[0])
+        live = ~self.dead
+        w[live] = np.exp(self.sums[live].astype(np.float64) * (1.0 / _SCALE)) * self.prior[live]
         tot = w.sum()
         if not tot > 0:  # the largest live weight is prior * 1 > 0 unless the prior underflows
             raise ValueError("the posterior underflows to zero on every live set")

@@ -35,7 +35,8 @@ splits the information into
     the **Abel-Plana formula** from ``K = 8``: ``sum_{k >= K} g(k) = g(K)/2 + int_K^inf g(t) dt
     - 2 int_0^inf Im g(K + iy) / (e^{2 pi y} - 1) dy`` (``g`` is analytic and bounded for
     ``Re t >= K``), the first integral by the trapezoid rule after ``t = K + exp(tau - e^{-tau})``
-    (30 nodes, step 0.4), the second by Gauss-Legendre on ``[0, 1.5], [1.5, 3], [3, 5.5]``
+    (30 nodes, step 0.4, more when ``p_fp < 0.01``: the range ends where ``c^t <= e^{-40}``),
+    the second by Gauss-Legendre on ``[0, 1.5], [1.5, 3], [3, 5.5]``
     (10 nodes each; the kernel is below ``2e-15`` beyond ``y = 5.5``);
   - ``E[(q0 + kappa a) log(1 + lambda a)]`` (``q0 = 1 - w``, ``kappa = w c``,
     ``lambda = kappa / q0``) ``= kappa E[a] + q0 E[phi(lambda a)]``,
@@ -103,6 +104,8 @@ Gathering in Hazardous Environments", IEEE CDC 2012, eqs. (2), (3), (6), (15).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from . import factored_tc, factored_tc_bound
@@ -135,11 +138,24 @@ _Q0_FLOOR = 1e-13  # below this P(failure) the q0 -> 0 limit is used (error <= q
 # ---------------------------------------------------------------------------------------------
 
 _AP_K = 8  # Abel-Plana start: sum_{k=2}^{K-1} directly
-_AP_TAU = np.arange(-3.5, 8.5, 0.4)
 _AP_H = 0.4
-_AP_E = np.exp(_AP_TAU - np.exp(-_AP_TAU))
-_AP_T = _AP_K + _AP_E  # real nodes of int_K^inf g(t) dt
-_AP_DT = _AP_H * (1.0 + np.exp(-_AP_TAU)) * _AP_E  # trapezoid weights (dt/dtau * h)
+_AP_TAU_END = 8.5  # enough for c <= 0.99 (c^t below e^-45 at the last node)
+_AP_T_CAP = 1e16  # beyond, int g <= E[a^T] / T <= 1e-16 whatever c
+
+
+@functools.lru_cache(maxsize=16)
+def _ap_rule(c: float) -> tuple[np.ndarray, np.ndarray]:
+    """Real nodes ``t`` and trapezoid weights ``dt/dtau h`` of ``int_K^inf g(t) dt`` after
+    ``t = K + exp(tau - e^{-tau})``, ``tau`` from -3.5 in steps of 0.4 to 8.3, or further
+    until ``c^t <= e^{-40}`` (``t ~ 40 / p_fp``) or ``t >= 1e16``: the integrand decays only
+    like ``c^t / t^2``, so a small ``p_fp`` needs the longer range (``p_fp >= 0.01`` keeps the
+    fixed one).  Without it the rule lost up to 1.5e-4 nats at ``p_fp = 1e-6``."""
+    t_end = min(40.0 / max(-np.log(c), 1e-300), _AP_T_CAP)
+    tau = np.arange(-3.5, _AP_TAU_END, _AP_H)
+    if _AP_K + np.exp(tau[-1] - np.exp(-tau[-1])) < t_end:  # p_fp < 0.01: a longer range
+        tau = np.arange(-3.5, max(_AP_TAU_END, float(np.log(t_end)) + _AP_H), _AP_H)
+    e = np.exp(tau - np.exp(-tau))
+    return _AP_K + e, _AP_H * (1.0 + np.exp(-tau)) * e
 
 
 def _gl_panels(panels, n):
@@ -256,8 +272,8 @@ def _cond_entropy(p, lg, w, c, grad=False):
     wr_int = np.zeros(kk.shape)
     wr_int[1:_AP_K - 1] = ck[1:_AP_K - 1] / (k2 * (k2 - 1.0))
     wr_int[_AP_K - 1] = 0.5 * c**_AP_K / (_AP_K * (_AP_K - 1.0))
-    t = _AP_T
-    wr_t = _AP_DT * c**t / (t * (t - 1.0))
+    t, dt = _ap_rule(float(c))
+    wr_t = dt * c**t / (t * (t - 1.0))
     yc = _AP_K + 1j * _AP_Y
     # -2 Im(c^t E / (t (t-1))) w  ->  Re( 2 i c^t / (t(t-1)) w E )
     wc_y = 2j * _AP_YW * c**yc / (yc * (yc - 1.0))
@@ -695,13 +711,15 @@ def total_correlation(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
 
 
 def clique_information_with_bound(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
-    """:func:`clique_information` ``L`` and a rigorous bound ``B`` with ``L <= I <= L + B``.
+    """:func:`clique_information` ``L`` and a bound ``B`` on what it omits: ``L <= I <= L + B``.
 
     ``B`` sums, over the shared-hazard components of more than ``TC_MAX_ROBOTS`` robots (whose
-    ``TC[Z_G | X]`` ``L`` omits), the bound of
+    ``TC[Z_G | X]`` ``L`` omits), the rigorous bound of
     :func:`hazard_search_env.factored_tc_bound.component_tc_bound` (the readings' chi-square
-    identity with Hoelder and Chernoff bounds, ``O(n M + 4^n)``); ``B = 0`` when ``L`` is exact
-    (no component is omitted; the quadratures' own errors are documented in the module).
+    identity with Hoelder and Chernoff bounds, ``O(n M + 4^n)``); ``B = 0`` when nothing is
+    omitted.  The inequalities hold up to ``L``'s own quadrature error, which ``B`` does not
+    include: measured at most about ``1e-9`` of ``I`` (module docstring; tested for ``p_fp``
+    from ``1e-9`` to ``0.3`` and ``p_f`` from ``1e-12`` to ``0.1``), not bounded a priori.
     Arguments as in :func:`clique_information`.
     """
     p, r, mu, alpha, p_fp, p_f = _check_common(p, r, mu, alpha, p_fp, p_f, rowwise=False)

@@ -60,7 +60,7 @@ __all__ = ["component_tc_bound", "chi_square", "central_moments", "gamma_moment_
 _THETA = 2.0 ** np.arange(-4, 9)  # Chernoff exponents
 _S_GRID = np.geomspace(1e-4, 1.0, 120)  # fractions of sum l, plus s = 0 and s beyond
 _ROUNDING = 1e-15
-_DOOMED = 1e-9  # robots working with less probability are bounded by their reading's entropy
+_DOOMED = 1e-9  # robots with m or 1 - m below this are bounded by h(m) (their W's entropy)
 
 
 def central_moments(pw: np.ndarray, m1: np.ndarray) -> np.ndarray:
@@ -138,18 +138,21 @@ def component_tc_bound(p, r, mu, alpha, c: float, p_f: float) -> float:
         return 0.0
     m_u, _ = _work_moments(r, alpha, p_f, False)
     m1 = m_u[1 << np.arange(n)]
-    doomed = m1 < _DOOMED
-    if doomed.any():  # gamma ~ 1/m overflows: TC(Z_G) = TC(Z_rest) + I(z_i; Z_rest) and
-        # I(z_i; Z_rest | X) <= H(z_i | X) <= h(m_i b_i) <= h(m_i) (m_i < 1/2)
-        md = m1[doomed]
-        extra = float(np.sum(-md * np.log(md, where=md > 0, out=np.zeros_like(md))
-                             - (1.0 - md) * np.log1p(-md)))
+    doomed = (m1 < _DOOMED) | (m1 > 1.0 - _DOOMED)
+    if doomed.any():  # gamma ~ 1/m or 1/(1 - m) overflows.  TC(Z_G) = TC(Z_rest) +
+        # I(z_i; Z_rest) and, given X, I(z_i; Z_rest) <= I(W_i; Z_rest) <= H(W_i) = h(m_i)
+        md = np.clip(m1[doomed], 0.0, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            hb = -np.where(md > 0, md * np.log(md), 0.0) - np.where(md < 1, (1 - md)
+                                                                    * np.log1p(-md), 0.0)
+        extra = float(np.sum(hb))
         keep = ~doomed
         rest = component_tc_bound(p, r, mu[keep], alpha[keep], c, p_f) if keep.sum() > 1 else 0.0
         return rest + extra * (1.0 + _ROUNDING)
     pw = _moebius(n) @ m_u
     ct = central_moments(pw, m1)
-    ct = np.abs(ct) + _ROUNDING * n  # rounding of the moment sums
+    # rounding of the Moebius sums (2^n alternating terms) and of the 2^n-term moment sums
+    ct = np.abs(ct) + 4.0 ** n * 8.0 * np.finfo(float).eps
     eg = np.stack([gamma_moment_bound(p, mu[i], float(m1[i]), c, n) for i in range(n)])
     tmask = _members(n).astype(bool)
     size = tmask.sum(1).astype(int)

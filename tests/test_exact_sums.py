@@ -73,3 +73,12 @@ def test_sums_stay_bounded_and_overflow_is_refused():
     with pytest.raises(OverflowError, match="int64 fixed point"):
         for _ in range(2):
             e = e.add(big)
+
+
+def test_dead_sets_never_drift_or_warn():
+    e = EpochPosterior([1.0, 0.0, 0.5])  # set 1 has prior 0: dead from the start
+    with np.errstate(over="raise", invalid="raise", divide="raise"):  # underflow is fine
+        for _ in range(3):
+            e = e.add([[-400.0, 0.0, -1.0]])
+        probs = e.probabilities()
+    assert e.sums[1] == 0 and probs[1] == 0.0 and probs.sum() == pytest.approx(1.0)

@@ -456,6 +456,10 @@ def test_certificate_is_zero_when_nothing_is_omitted_and_tight_for_rare_failures
     sure = tb.component_tc_bound(p, r2, mu, alpha2, c, PF)
     rest = tb.component_tc_bound(p, r2, mu[1:], alpha2[1:], c, PF)
     assert np.isfinite(sure) and rest <= sure <= rest + 1e-250
+    # robots that surely work (r = 0, p_f = 0: m = 1) carry no correlation: 0, not NaN
+    with np.errstate(all="raise"):
+        assert tb.component_tc_bound(np.array([0.3]), np.array([0.0]), np.full((3, 1), 0.5),
+                                     np.full((3, 1), 0.5), c, 0.0) == 0.0
 
 
 @settings(max_examples=25, deadline=None)
@@ -475,3 +479,16 @@ def test_gamma_moment_bound_is_an_upper_bound(seed, k, mu_max):
     exact = float(prob @ (b / (w * (1.0 - w * b))) ** k)
     got = tb.gamma_moment_bound(p, mu, w, c, 4)[k]
     assert exact <= got * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("p_fp", [1e-9, 1e-6, 1e-3, 0.3])
+@pytest.mark.parametrize("p_f", [1e-12, 1e-6, 0.1])
+def test_information_is_exact_for_small_and_large_model_constants(p_fp, p_f):
+    """The one-robot rules at small p_fp (c -> 1: the Abel-Plana integral's range grows like
+    1 / p_fp; a fixed range lost 1.5e-4 nats at p_fp = 1e-6) and near the q0 -> 0 switch."""
+    rng = np.random.default_rng(int(1e3 * p_f) + int(1e9 * p_fp) % 1000)
+    for n in (1, 2, 3):
+        p, r, mu, alpha, _, _ = _problem(rng, n, 7, 2, shared=False)
+        ref = brute(p, r, mu, alpha, p_fp=p_fp, p_f=p_f)
+        got = fm.clique_information(p, r, mu, alpha, p_fp=p_fp, p_f=p_f)
+        assert got == pytest.approx(ref, rel=1e-8, abs=1e-13)  # measured: <= 9e-10

@@ -236,7 +236,9 @@ def test_batch_invariant_epochs_survive_copy_and_pickle_and_end_on_other_changes
     half, rest = ms[: len(ms) // 2], ms[len(ms) // 2:]
     whole = ExactBelief(cfg)
     whole.incorporate(ms, adapt=False)
-    for clone in (lambda b: b.copy(), lambda b: pickle.loads(pickle.dumps(b))):
+    for clone in (lambda b: b.copy(), lambda b: pickle.loads(pickle.dumps(b)),
+                  lambda b: pickle.loads(pickle.dumps([b, b.copy()]))[0],  # a shared epoch
+                  lambda b: pickle.loads(pickle.dumps([b, b.copy()]))[1]):
         e = ExactBelief(cfg)
         e.incorporate(half, adapt=False)
         e = clone(e)
@@ -245,13 +247,12 @@ def test_batch_invariant_epochs_survive_copy_and_pickle_and_end_on_other_changes
         assert e.hazards.probs.tobytes() == whole.hazards.probs.tobytes()
     e = ExactBelief(cfg)
     e.incorporate(half, adapt=False)
-    epoch = e._epochs["targets"]
-    assert epoch.stamp == e.targets.version
+    assert e._epochs["targets"][1] == e.targets.version
     # any change the epoch did not make (adaptation, an assignment) starts a new one
     e.targets = RFSDistribution(e.targets.sets, e.targets.probs, e.targets.n_cells)
     adapted = e.targets.probs.copy()
     e.incorporate([next(x for x in rest if not x.f)], adapt=False)
-    assert e._epochs["targets"].prior.tobytes() == adapted.tobytes()
+    assert e._epochs["targets"][0].prior.tobytes() == adapted.tobytes()
 
 
 def test_batch_invariant_env_episode_is_deterministic_and_close_to_the_default():
