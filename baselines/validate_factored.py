@@ -115,16 +115,20 @@ def compare_episode(config: HazardSearchConfig, spec: str, seed: int) -> dict:
     }
 
 
+def _clique_rows(belief: FactoredBelief, q: np.ndarray):
+    """``p, r, mu, alpha`` of the robots at ``q (n, 2)`` on the cells their footprints touch."""
+    t_rows, h_rows = belief.target_rows(q), belief.hazard_rows(q)
+    t_lab = np.unique(t_rows.cells[(t_rows.cells >= 0) & (t_rows.values > 0)])
+    h_lab = np.unique(h_rows.cells[(h_rows.cells >= 0) & (h_rows.values > 0)])
+    return (belief.target_occupancy()[t_lab], belief.hazard_occupancy()[h_lab],
+            belief.mu(q)[:, t_lab], belief.alpha(q)[:, h_lab])
+
+
 def _factored_pair(belief: FactoredBelief, q: np.ndarray) -> tuple[float, float, float]:
     """``I[X; z_i, z_j]`` of two robots at ``q (2, 2)`` under a factored belief (exact: a pair
     is within ``TC_MAX_ROBOTS``), the bound ``TC[W]`` and the shared hazard's ``TC[Z | X]``."""
     c = belief.config
-    t_rows, h_rows = belief.target_rows(q), belief.hazard_rows(q)
-    t_lab = np.unique(t_rows.cells[(t_rows.cells >= 0) & (t_rows.values > 0)])
-    h_lab = np.unique(h_rows.cells[(h_rows.cells >= 0) & (h_rows.values > 0)])
-    mu = belief.mu(q)[:, t_lab]
-    alpha = belief.alpha(q)[:, h_lab]
-    p, r = belief.target_occupancy()[t_lab], belief.hazard_occupancy()[h_lab]
+    p, r, mu, alpha = _clique_rows(belief, q)
     kw = {"p_fp": c.p_fp, "p_f": c.p_f}
     pair = factored_mi.clique_information(p, r, mu, alpha, **kw)
     tc, _ = factored_mi.total_correlation(p, r, mu, alpha, **kw)
@@ -136,13 +140,8 @@ def _factored_clique(belief: FactoredBelief, q: np.ndarray) -> tuple[float, floa
     ``L`` and the certificate ``B`` (``L <= I <= L + B``; ``B > 0`` only when a group of more
     than ``TC_MAX_ROBOTS`` robots shares hazard cells, whose ``TC[Z | X]`` ``L`` omits)."""
     c = belief.config
-    t_rows, h_rows = belief.target_rows(q), belief.hazard_rows(q)
-    t_lab = np.unique(t_rows.cells[(t_rows.cells >= 0) & (t_rows.values > 0)])
-    h_lab = np.unique(h_rows.cells[(h_rows.cells >= 0) & (h_rows.values > 0)])
-    mu = belief.mu(q)[:, t_lab]
-    alpha = belief.alpha(q)[:, h_lab]
-    p, r = belief.target_occupancy()[t_lab], belief.hazard_occupancy()[h_lab]
-    return factored_mi.clique_information_with_bound(p, r, mu, alpha, p_fp=c.p_fp, p_f=c.p_f)
+    return factored_mi.clique_information_with_bound(*_clique_rows(belief, q), p_fp=c.p_fp,
+                                                     p_f=c.p_f)
 
 
 COLUMNS = (("hazard_max", "largest difference of P(k in H)"),
