@@ -6,8 +6,8 @@ A policy maps what each robot knows to its action; it never receives the env::
     views = {a: env.view(a) for a in observations}
     actions = policy.act(views, observations)   # {agent: np.ndarray (2,) in [-1, 1]}
 
-``views[a]`` is a read-only :class:`~hazard_search_env.views.RobotView`: robot ``a``'s own
-belief (the queries of the :class:`~hazard_search_env.belief.Belief` protocol), its own
+``views[a]`` is a read-only :class:`~hazard_search_env.env.views.RobotView`: robot ``a``'s own
+belief (the queries of the :class:`~hazard_search_env.beliefs.protocol.Belief` protocol), its own
 position, the ids and positions of the robots it knows of (within ``R_c``), the step and the
 config.  Policies that need only observations (PPO, random motion) ignore ``views``.
 
@@ -24,8 +24,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.views import RobotView
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.views import RobotView
 
 __all__ = ["OBS_FIELDS", "Policy", "check_trained_config", "config_of", "unwrap", "views_for"]
 

@@ -12,7 +12,7 @@ A model lives in a directory (:meth:`LearnedPolicy.save`, :meth:`LearnedPolicy.l
 =======================  ========================================================================
 file                     content
 =======================  ========================================================================
-``config.json``          the :class:`~hazard_search_env.config.HazardSearchConfig` it was trained
+``config.json``          the :class:`~hazard_search_env.core.config.HazardSearchConfig` it was trained
                          on
 ``net.json``             the network's sizes (``self_dim``, ``nbr_dim``, widths, clip)
 ``weights.pt``           the network's ``state_dict`` (torch)
@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.core.config import HazardSearchConfig
 
 from .base import check_trained_config, views_for
 from .learned_features import NEIGHBOUR_DIM, FeatureExtractor

@@ -4,7 +4,7 @@ The egocentric rasters are centred on the robot, so the kernels over their pixel
 gradients with respect to the robot's position) are fixed per config: every vector feature below
 is a few dot products, with no query of the belief's model rows (which cost more than the whole
 network).  Everything here is *local*: a robot's features come from its own
-:class:`~hazard_search_env.views.RobotView` (its belief, position and the positions of the
+:class:`~hazard_search_env.env.views.RobotView` (its belief, position and the positions of the
 robots it knows of within ``R_c``) and its own flat observation.  Nothing depends on the world's
 size, the number of cells or the team size, so one model runs in every scenario and with any
 number of robots.
@@ -17,7 +17,7 @@ Per robot there are two parts:
 block                  size   content
 =====================  =====  ==================================================================
 ``obs``                O      the env's flat observation (egocentric rasters, 8 x 8 global maps,
-                              state; ``hazard_search_env.observation``)
+                              state; ``hazard_search_env.env.observation``)
 ``ego_entropy``        P*P    binary entropy ``h(phi_j)`` of each target leaf, spread over the
                               egocentric 1 m pixels like ``ego_targets`` (nats per pixel): where
                               the belief is uncertain, which the expected counts do not show
@@ -54,9 +54,9 @@ import math
 
 import numpy as np
 
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.observation import ObservationLayout
-from hazard_search_env.views import RobotView
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.observation import ObservationLayout
+from hazard_search_env.env.views import RobotView
 
 __all__ = ["NEIGHBOUR_DIM", "BLOCKS", "FeatureExtractor", "self_size", "block_slices"]
 

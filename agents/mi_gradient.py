@@ -5,7 +5,7 @@ belief, its own position and the positions of the robots it currently knows of (
 ``R_c``).  The control is the gradient of ``I[V_C, Z_C]`` with respect to ``q_i`` under the
 selected approximation (the config's ``approximation`` unless a method is given: ``"ff"`` by
 default, Alg. 2, or ``"full"``, ``"sn"``, ``"pw"``, ``"fi"``), asked of the belief
-(:meth:`~hazard_search_env.belief.Belief.information_gradient`), which uses the same information
+(:meth:`~hazard_search_env.beliefs.protocol.Belief.information_gradient`), which uses the same information
 code as the env's reward.  The action ``g / (|g| + eps)`` makes the env
 move the robot by ``k g / (|g| + eps)``, exactly eq. 23.  Hazard avoidance comes only from the
 model: a failed sensor gives no information, so the gradient points away from likely hazards.
@@ -72,11 +72,11 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from hazard_search_env import information
-from hazard_search_env.comms import disk_adjacency
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.control import direction
-from hazard_search_env.views import RobotView
+from hazard_search_env.beliefs.exact import information
+from hazard_search_env.core.comms import disk_adjacency
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.control import direction
+from hazard_search_env.env.views import RobotView
 
 from .base import views_for
 

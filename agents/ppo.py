@@ -21,7 +21,7 @@ file                   content
 ``model.zip``          the SB3 PPO model (policy weights, hyper-parameters)
 ``vecnormalize.pkl``   the ``VecNormalize`` statistics (observation mean/var, clip) it was trained
                        with; applied, frozen, at inference
-``config.json``        the :class:`~hazard_search_env.config.HazardSearchConfig` it was trained on
+``config.json``        the :class:`~hazard_search_env.core.config.HazardSearchConfig` it was trained on
 ``meta.json``          free-form training metadata (arguments, steps, wall time), optional
 =====================  ==========================================================================
 """
@@ -41,8 +41,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 from torch import nn
 
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.observation import ObservationLayout
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.observation import ObservationLayout
 
 from .base import OBS_FIELDS, check_trained_config
 

@@ -6,7 +6,7 @@ Install with the ``rllib`` extra (``pip install torch==2.13.0`` first, then ``pi
 the rest of the project unless an ``rllib:DIR`` policy is asked for.
 
 - :func:`env_creator` builds ``hazard_search_v0`` inside RLlib's ``ParallelPettingZooEnv`` from
-  an env config dict (the fields of :class:`~hazard_search_env.config.HazardSearchConfig`);
+  an env config dict (the fields of :class:`~hazard_search_env.core.config.HazardSearchConfig`);
   :func:`register` registers it under :data:`ENV_NAME`.
 - :func:`shared_policy` maps every robot to the one module :data:`MODULE_ID` (parameter
   sharing, as the PPO baseline does).
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.core.config import HazardSearchConfig
 
 from .base import check_trained_config
 
@@ -56,7 +56,7 @@ def env_creator(env_config: dict | None = None):
     """``hazard_search_v0`` as an RLlib ``MultiAgentEnv`` (``ParallelPettingZooEnv``)."""
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-    from hazard_search_env.env import HazardSearchParallelEnv
+    from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
     cfg = dict(env_config or {})  # RLlib passes an EnvContext (a dict with worker fields)
     render_mode = cfg.pop("render_mode", None)

@@ -22,8 +22,8 @@ from torch import nn
 
 from agents.learned_features import block_slices
 from agents.learned_net import DeepSetPolicyNet
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.observation import ObservationLayout
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.observation import ObservationLayout
 
 __all__ = ["TrainSettings", "split_by_seed", "fit_normalization", "reflection", "train",
            "evaluate_cosine"]

@@ -14,12 +14,12 @@ import numpy as np
 
 from agents.heuristics import LawnmowerPolicy, RandomPolicy
 from agents.mi_gradient import MIGradientPolicy
-from hazard_search_env import information
-from hazard_search_env.comms import disk_adjacency
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
-from hazard_search_env.metrics import ospa_and_gospa
-from hazard_search_env.views import RobotView
+from hazard_search_env.beliefs.exact import information
+from hazard_search_env.core.comms import disk_adjacency
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.metrics import ospa_and_gospa
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
+from hazard_search_env.env.views import RobotView
 
 __all__ = ["make_policy", "check_policy_spec", "policy_specs_help", "POLICY_SPECS", "HelpFormatter",
            "parse_overrides", "EpisodeResult", "run_episode", "ff_clique_cut"]

@@ -44,10 +44,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_search_env import information
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.models import cell_average_and_gradient, lattice_samples
-from hazard_search_env.rfs import enumerate_sets
+from hazard_search_env.beliefs.exact import information
+from hazard_search_env.beliefs.exact.rfs import enumerate_sets
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.models import cell_average_and_gradient, lattice_samples
 
 ROBOTS = np.array([[18.3, 5.2], [16.3, 10.3], [10.1, 18.7], [3.0, 4.5]])
 """Robot positions (m) of our Fig. 4 configuration; row 0 is the paper's robot 1."""

@@ -39,8 +39,8 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.scenarios import SCENARIOS
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.scenarios.presets import SCENARIOS
 
 from .common import (
     HelpFormatter,

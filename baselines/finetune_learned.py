@@ -27,7 +27,7 @@ from pathlib import Path
 import torch
 
 from agents.learned import LearnedPolicy
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 from .common import HelpFormatter, parse_overrides
 

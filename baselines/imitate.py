@@ -43,8 +43,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from agents.learned import LearnedPolicy
 from agents.mi_gradient import MIGradientPolicy
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.scenarios import SCENARIOS
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.scenarios.presets import SCENARIOS
 
 from .behaviour_cloning import TrainSettings, split_by_seed, train
 from .common import HelpFormatter, parse_overrides, run_episode

@@ -35,8 +35,8 @@ import numpy as np
 from agents.learned import LearnedPolicy, unit_actions
 from agents.learned_features import FeatureExtractor
 from agents.mi_gradient import MIGradientPolicy
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 __all__ = ["rollout", "rollout_job", "save_dataset", "load_dataset", "concat", "KEYS"]
 

@@ -25,8 +25,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from agents.mi_gradient import MIGradientPolicy
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.rendering import fig6, figure_to_rgb, render_frame
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.rendering import fig6, figure_to_rgb, render_frame
 
 from .common import HelpFormatter, parse_overrides, run_episode
 

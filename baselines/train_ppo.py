@@ -53,8 +53,8 @@ from agents.ppo import (
     layout_spec,
     save_policy_dir,
 )
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 from .common import parse_overrides, run_episode
 

@@ -30,7 +30,7 @@ import sys
 import time
 from pathlib import Path
 
-from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.core.config import HazardSearchConfig
 
 from .common import HelpFormatter, parse_overrides
 

@@ -34,13 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
-from hazard_search_env import factored_mi, information
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
-from hazard_search_env.estimator import ExactBelief
-from hazard_search_env.factored import FactoredBelief
-from hazard_search_env.metrics import ospa_and_gospa
-from hazard_search_env.observation import GLOBAL_SHAPE, PixelGrid
+from hazard_search_env.beliefs.exact import information
+from hazard_search_env.beliefs.exact.belief import ExactBelief
+from hazard_search_env.beliefs.factored import information as factored_mi
+from hazard_search_env.beliefs.factored.belief import FactoredBelief
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.metrics import ospa_and_gospa
+from hazard_search_env.env.observation import GLOBAL_SHAPE, PixelGrid
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 from .common import check_policy_spec, make_policy
 

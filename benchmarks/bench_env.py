@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 
 def run_episodes(make, episodes: int, seed: int = 0) -> tuple[float, int]:

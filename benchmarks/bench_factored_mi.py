@@ -1,4 +1,4 @@
-"""Timings of hazard_search_env.factored_mi (plain prints, one thread recommended).
+"""Timings of hazard_search_env.beliefs.factored.information (plain prints, one thread recommended).
 
 Run: OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_factored_mi.py
 """
@@ -9,8 +9,8 @@ import time
 
 import numpy as np
 
-from hazard_search_env import factored_mi as fm
-from hazard_search_env import factored_tc_bound as tb
+from hazard_search_env.beliefs.factored import information as fm
+from hazard_search_env.beliefs.factored import tc_bound as tb
 
 PFP, PF = 0.01, 0.001
 
@@ -29,7 +29,7 @@ def _best(fn, *args, repeat=5, number=3):
 
 def _tc_grid(p, mu) -> int:
     """Largest per-robot grid size of the TC quadrature (support of u_i, Chernoff cut)."""
-    from hazard_search_env import factored_tc as ft
+    from hazard_search_env.beliefs.factored import tc as ft
 
     sizes = []
     for i in range(mu.shape[0]):

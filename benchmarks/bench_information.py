@@ -1,4 +1,4 @@
-"""Benchmark of the mutual-information gradient (``hazard_search_env.information``).
+"""Benchmark of the mutual-information gradient (``hazard_search_env.beliefs.exact.information``).
 
 Prints, for the Table I configuration of ``baselines/compare_approximations.py`` and for cliques
 of 1 to 6 robots on the default world, the time of each method of ``approximate_gradient``
@@ -30,10 +30,10 @@ from math import comb
 import numpy as np
 
 from baselines.compare_approximations import cardinality_prior, fig4_setup, grid_bounds
-from hazard_search_env import information
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.models import cell_average_and_gradient, lattice_samples
-from hazard_search_env.rfs import enumerate_sets
+from hazard_search_env.beliefs.exact import information
+from hazard_search_env.beliefs.exact.rfs import enumerate_sets
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.models import cell_average_and_gradient, lattice_samples
 
 CHAIN = np.array([[8.6, 8.9], [11.3, 9.4], [9.4, 11.8], [12.1, 12.2], [7.2, 11.3], [10.2, 6.6]])
 FLOOR_CAP = 1 << 24

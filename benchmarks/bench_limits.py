@@ -25,9 +25,10 @@ CONFIGS = [
 CHILD = r"""
 import json, resource, sys, time
 import numpy as np
-from hazard_search_env import limits, sets
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.core import limits
+from hazard_search_env.core import sets
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 c, steps = json.loads(sys.argv[1]), int(sys.argv[2])
 kw = {k: tuple(v) if isinstance(v, list) else v for k, v in c.items()}
 cfg = HazardSearchConfig(max_cycles=steps + 1, **kw)

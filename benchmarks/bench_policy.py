@@ -39,8 +39,8 @@ import time
 import numpy as np
 
 from agents.mi_gradient import MIGradientPolicy
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 SCENARIOS: dict[str, tuple[dict, int]] = {
     # name: (config overrides, default steps)

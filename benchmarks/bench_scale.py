@@ -64,7 +64,7 @@ def _mpe(n_agents: int, steps: int) -> float:
 
 def _measure(args) -> dict:
     scenario, overrides, steps = args
-    from hazard_search_env.env import HazardSearchParallelEnv
+    from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
     env = HazardSearchParallelEnv(scenario=scenario, **overrides)
     ours = _timed_steps(env, steps)
@@ -78,7 +78,7 @@ def _measure(args) -> dict:
 def _policy_time(args) -> dict:
     scenario, overrides, steps = args
     from agents.mi_gradient import MIGradientPolicy
-    from hazard_search_env.env import HazardSearchParallelEnv
+    from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
     env = HazardSearchParallelEnv(scenario=scenario, **overrides)
     obs, _ = env.reset(seed=0)

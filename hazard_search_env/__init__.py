@@ -10,15 +10,19 @@ __version__ = "0.1.0"
 
 import gymnasium as _gym
 
-from .config import HazardSearchConfig
-from .scenarios import SCENARIOS
+from hazard_search_env import _compat
+
+_compat.install()
+
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.scenarios.presets import SCENARIOS
 
 __all__ = ["HazardSearchConfig", "SCENARIOS", "__version__"]
 
 # Gymnasium 1.x has no entry-point plugins: register on import.
 for _id, _entry in (
-    ("HazardSearch-v0", "hazard_search_env.gym_env:HazardSearchGymEnv"),
-    ("HazardSearchTeam-v0", "hazard_search_env.gym_env:HazardSearchTeamGymEnv"),
+    ("HazardSearch-v0", "hazard_search_env.env.gym_env:HazardSearchGymEnv"),
+    ("HazardSearchTeam-v0", "hazard_search_env.env.gym_env:HazardSearchTeamGymEnv"),
 ):
     if _id not in _gym.registry:
         _gym.register(id=_id, entry_point=_entry)

@@ -1,6 +1,6 @@
 """Versioned module of the hazard-search environment (PettingZoo convention).
 
-``parallel_env(**kwargs)`` builds the :class:`~hazard_search_env.env.HazardSearchParallelEnv`
+``parallel_env(**kwargs)`` builds the :class:`~hazard_search_env.env.parallel.HazardSearchParallelEnv`
 (``raw_env`` is that class); ``env(**kwargs)`` is its AEC version via ``parallel_to_aec`` (which
 adds PettingZoo's order-enforcing wrapper).  Keyword arguments are config fields or ``config``
 and ``render_mode``.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from .env import HazardSearchParallelEnv
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 __all__ = ["env", "parallel_env", "raw_env"]
 

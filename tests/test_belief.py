@@ -9,13 +9,13 @@ import pytest
 from agents.mi_gradient import MIGradientPolicy
 from baselines.common import ff_clique_cut, make_policy, run_episode
 from hazard_search_env import hazard_search_v0
-from hazard_search_env.belief import Belief
-from hazard_search_env.comms import Communication, disk_adjacency
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.estimator import Estimator, ExactBelief
-from hazard_search_env.rfs import RFSDistribution
-from hazard_search_env.views import ReadOnlyBelief, RobotView
-from hazard_search_env.world import Measurement
+from hazard_search_env.beliefs.exact.belief import Estimator, ExactBelief
+from hazard_search_env.beliefs.exact.rfs import RFSDistribution
+from hazard_search_env.beliefs.protocol import Belief
+from hazard_search_env.core.comms import Communication, disk_adjacency
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.world import Measurement
+from hazard_search_env.env.views import ReadOnlyBelief, RobotView
 
 SMALL = dict(n_robots=3, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
              max_targets=2, max_hazards=1, hazard_cells=(4, 4), max_cycles=40,
@@ -219,7 +219,7 @@ def test_in_place_updates_of_a_distribution_renew_the_belief_version():
 
 
 def test_reading_information_equals_the_array_api_bit_for_bit():
-    from hazard_search_env import information
+    from hazard_search_env.beliefs.exact import information
 
     env = hazard_search_v0.parallel_env(**SMALL)
     env.reset(seed=4)

@@ -13,8 +13,8 @@ from rich.console import Console
 from baselines import cli, evaluate, run_gradient_policy
 from baselines.common import check_policy_spec, make_policy
 from hazard_search_env import hazard_search_v0
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.observation import ObservationLayout
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.observation import ObservationLayout
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
@@ -186,7 +186,7 @@ def _texts(fig):
 
 
 def test_fig6_has_legends_colourbars_failures_and_a_caption(tmp_path):
-    from hazard_search_env.rendering import failure_points, fig6
+    from hazard_search_env.env.rendering import failure_points, fig6
 
     env = _env_with_a_failure()
     fp = failure_points(env.world)
@@ -205,7 +205,7 @@ def test_fig6_has_legends_colourbars_failures_and_a_caption(tmp_path):
 
 
 def test_frames_have_a_legend_with_footprints_and_a_colourbar():
-    from hazard_search_env.rendering import render_frame
+    from hazard_search_env.env.rendering import render_frame
 
     env = _env_with_a_failure()
     fig = render_frame(env.world, env.beliefs[0], env.entropy_history[0], env.cells_history[0])

@@ -15,7 +15,7 @@ import pytest
 
 import hazard_search_env  # noqa: F401  (registers the Gymnasium ids)
 from hazard_search_env import hazard_search_v0
-from hazard_search_env.metrics import ospa_and_gospa
+from hazard_search_env.core.metrics import ospa_and_gospa
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from hazard_search_env.comms import Communication, disk_adjacency
-from hazard_search_env.world import Measurement
+from hazard_search_env.core.comms import Communication, disk_adjacency
+from hazard_search_env.core.world import Measurement
 
 
 def m(robot, step):

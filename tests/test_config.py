@@ -2,7 +2,7 @@
 
 import pytest
 
-from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.core.config import HazardSearchConfig
 
 
 def test_defaults_follow_the_paper():

@@ -1,4 +1,4 @@
-"""Tests for ``hazard_search_env.control`` (eq. 23): the controller's direction, the world's
+"""Tests for ``hazard_search_env.core.control`` (eq. 23): the controller's direction, the world's
 displacement and their composition ``control_step``."""
 
 from __future__ import annotations
@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hazard_search_env import control, information
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.world import World, clip_to_world
+from hazard_search_env.beliefs.exact import information
+from hazard_search_env.core import control
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.world import World, clip_to_world
 
 
 def test_direction_is_the_reference_controllers_arithmetic():

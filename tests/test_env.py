@@ -20,7 +20,7 @@ from pettingzoo.test import (
 
 import hazard_search_env  # noqa: F401  (registers the Gymnasium ids)
 from hazard_search_env import hazard_search_v0
-from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.core.config import HazardSearchConfig
 
 SMALL = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
              max_targets=2, max_hazards=1, hazard_cells=(4, 4), max_cycles=30,
@@ -138,8 +138,8 @@ def test_observation_layout_is_named_and_consistent():
 @settings(max_examples=40, deadline=None)
 @given(st.floats(-8.0, 18.0), st.floats(-8.0, 18.0), st.integers(0, 3))
 def test_separable_pixel_grid_equals_the_general_raster(x, y, n_split):
-    from hazard_search_env.observation import PixelGrid, pixel_bounds, spread_over_pixels
-    from hazard_search_env.quadtree import Quadtree
+    from hazard_search_env.beliefs.exact.quadtree import Quadtree
+    from hazard_search_env.env.observation import PixelGrid, pixel_bounds, spread_over_pixels
 
     tree = Quadtree(10.0, 10.0, (4, 4), min_leaf_size=1.25, max_leaves=48, sample_spacing=0.75)
     for j in range(n_split):
@@ -184,7 +184,7 @@ def test_robot_driven_into_a_known_hazard_fails_at_the_model_rate():
     d = 0.8
     hits = 0
     n = 400
-    from hazard_search_env.world import World
+    from hazard_search_env.core.world import World
 
     rng = np.random.default_rng(123)
     for _ in range(n):

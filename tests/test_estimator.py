@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.estimator import Estimator
-from hazard_search_env.world import Measurement
+from hazard_search_env.beliefs.exact.belief import Estimator
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.world import Measurement
 
 CFG = HazardSearchConfig(max_targets=2, max_hazards=1)
 
@@ -104,8 +104,8 @@ def test_sitting_on_a_target_refines_the_grid_there(rule):
 def test_cell_average_memo_rows_equal_recomputed_rows_and_are_shared():
     import pickle
 
-    from hazard_search_env.estimator import ModelMemo
-    from hazard_search_env.models import cell_average
+    from hazard_search_env.beliefs.exact.belief import ModelMemo
+    from hazard_search_env.core.models import cell_average
 
     memo = ModelMemo(max_rows=6)
     a, b = Estimator(CFG, memo), Estimator(CFG, memo)
@@ -128,7 +128,7 @@ def test_cell_average_memo_rows_equal_recomputed_rows_and_are_shared():
 def test_same_measurements_in_any_order_give_bit_identical_beliefs():
     """Eq. 11 holds exactly: the batch likelihood is computed in key order, and a second belief
     with the same grid and batch reuses it from the shared memo."""
-    from hazard_search_env.estimator import ModelMemo
+    from hazard_search_env.beliefs.exact.belief import ModelMemo
 
     ms = readings(9, seed=7)
     memo = ModelMemo()
@@ -145,7 +145,7 @@ def test_same_measurements_in_any_order_give_bit_identical_beliefs():
 
 
 def test_shared_memo_keeps_configs_apart_and_readings_are_checked():
-    from hazard_search_env.estimator import ModelMemo
+    from hazard_search_env.beliefs.exact.belief import ModelMemo
 
     ms = readings(6, seed=2)
     memo = ModelMemo()

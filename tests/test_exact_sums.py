@@ -1,11 +1,15 @@
-"""Fixed-point Bayes sums (:mod:`hazard_search_env.exact_sums`): batching never changes a bit."""
+"""Fixed-point Bayes sums (:mod:`hazard_search_env.beliefs.exact.exact_sums`): batching never changes a bit."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env.exact_sums import SCALE_BITS, EpochPosterior, quantize_log_likelihood
+from hazard_search_env.beliefs.exact.exact_sums import (
+    SCALE_BITS,
+    EpochPosterior,
+    quantize_log_likelihood,
+)
 
 
 def _case(seed, n, s):

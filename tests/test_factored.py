@@ -11,13 +11,13 @@ import pytest
 
 import hazard_search_env  # noqa: F401  (registers the Gymnasium ids)
 from hazard_search_env import SCENARIOS, hazard_search_v0
-from hazard_search_env.belief import Belief
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.factored import FactoredBelief, prior_mean
-from hazard_search_env.grids import RegularGrid
-from hazard_search_env.models import cell_average, lattice_samples
-from hazard_search_env.observation import PixelGrid, spread_over_pixels
-from hazard_search_env.world import Measurement
+from hazard_search_env.beliefs.factored.belief import FactoredBelief, prior_mean
+from hazard_search_env.beliefs.protocol import Belief
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.grids import RegularGrid
+from hazard_search_env.core.models import cell_average, lattice_samples
+from hazard_search_env.core.world import Measurement
+from hazard_search_env.env.observation import PixelGrid, spread_over_pixels
 
 # 4 x 4 target cells of 1.25 m, 4 x 4 hazard cells: small enough to enumerate 2^16 states
 SMALL = dict(width=5.0, height=5.0, min_leaf_size=1.25, hazard_cells=(4, 4), root_cells=(1, 1),
@@ -261,7 +261,7 @@ def test_validation_script_compares_the_beliefs_on_the_same_readings(tmp_path):
 
 
 def test_a_large_clique_keeps_the_robot_and_its_nearest():
-    from hazard_search_env import factored
+    from hazard_search_env.beliefs.factored import belief as factored
 
     cfg = HazardSearchConfig(belief="factored", width=40.0, height=40.0, n_robots=9)
     b = FactoredBelief(cfg)
@@ -306,8 +306,8 @@ def test_every_method_gradient_matches_finite_differences(method):
     """The controller's gradient on the factored belief is the derivative of the objective of
     its method (robots 6 m apart: target footprints overlap, hazard cells are not shared, so
     the clique information is exact)."""
-    from hazard_search_env import factored_mi
-    from hazard_search_env.factored import _union
+    from hazard_search_env.beliefs.factored import information as factored_mi
+    from hazard_search_env.beliefs.factored.belief import _union
 
     cfg = HazardSearchConfig(belief="factored", width=30.0, height=30.0, n_robots=3)
     b = FactoredBelief(cfg)

@@ -1,7 +1,7 @@
-"""Factored-belief information (hazard_search_env.factored_mi) against brute-force enumeration.
+"""Factored-belief information (hazard_search_env.beliefs.factored.information) against brute-force enumeration.
 
 A product-Bernoulli belief over M cells is an RFS over all 2^M subsets with product
-probabilities, so :mod:`hazard_search_env.mi` on every target and hazard configuration is the
+probabilities, so :mod:`hazard_search_env.beliefs.exact.mi` on every target and hazard configuration is the
 exact reference.
 """
 
@@ -14,10 +14,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env import factored_mi as fm
-from hazard_search_env import factored_tc as ft
-from hazard_search_env import factored_tc_bound as tb
-from hazard_search_env import mi
+from hazard_search_env.beliefs.exact import mi
+from hazard_search_env.beliefs.factored import information as fm
+from hazard_search_env.beliefs.factored import tc as ft
+from hazard_search_env.beliefs.factored import tc_bound as tb
 
 PFP, PF = 0.01, 0.001
 

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from hazard_search_env.comms import Communication
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
-from hazard_search_env.estimator import ExactBelief
-from hazard_search_env.rfs import RFSDistribution
-from hazard_search_env.world import Measurement
+from hazard_search_env.beliefs.exact.belief import ExactBelief
+from hazard_search_env.beliefs.exact.rfs import RFSDistribution
+from hazard_search_env.core.comms import Communication
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.world import Measurement
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 # a hazard next to the robots' path so that failures, notices and replacements happen
 OPTIONS = {"targets": [[6.0, 6.0], [14.0, 12.0]], "hazards": [[4.0, 4.5]]}

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env import limits, sets
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.env import HazardSearchParallelEnv
-from hazard_search_env.gym_env import HazardSearchTeamGymEnv
+from hazard_search_env.core import limits, sets
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.gym_env import HazardSearchTeamGymEnv
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 # ---- size budgets ---------------------------------------------------------------------------
 

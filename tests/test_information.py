@@ -1,4 +1,4 @@
-"""Tests for ``hazard_search_env.information`` against brute-force enumeration.
+"""Tests for ``hazard_search_env.beliefs.exact.information`` against brute-force enumeration.
 
 The brute force below is written independently of the module: it enumerates every target set
 ``X``, hazard set ``H``, measurement vector ``Z`` and failure vector ``F`` with ``itertools`` and
@@ -15,9 +15,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env import information as info
-from hazard_search_env import mi
-from hazard_search_env.models import (
+from hazard_search_env.beliefs.exact import information as info
+from hazard_search_env.beliefs.exact import mi
+from hazard_search_env.core.models import (
     TruncatedGaussian,
     cell_average,
     cell_average_and_gradient,
@@ -679,7 +679,7 @@ def test_bad_scalars_methods_and_graphs():
 
 
 def test_single_robot_information_equals_the_general_mutual_information():
-    from hazard_search_env.rfs import RFSDistribution
+    from hazard_search_env.beliefs.exact.rfs import RFSDistribution
 
     rng = np.random.default_rng(5)
     for k_t, k_h in ((1, 1), (2, 1), (3, 2)):
@@ -711,7 +711,7 @@ def test_single_robot_information_equals_the_general_mutual_information():
 
 def test_single_robot_information_of_copied_sets_takes_the_projected_path(monkeypatch):
     """Canonical sets are recognized by value: a copy projects (eq. 13) like ``.sets``."""
-    from hazard_search_env.rfs import RFSDistribution
+    from hazard_search_env.beliefs.exact.rfs import RFSDistribution
 
     rng = np.random.default_rng(6)
     t = RFSDistribution.uniform_prior(16, 4)

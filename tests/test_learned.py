@@ -19,8 +19,8 @@ from baselines.behaviour_cloning import TrainSettings, reflection, split_by_seed
 from baselines.common import check_policy_spec, make_policy  # noqa: E402
 from baselines.evaluate import QUICK  # noqa: E402
 from baselines.imitation_data import concat, load_dataset, rollout, save_dataset  # noqa: E402
-from hazard_search_env.config import HazardSearchConfig  # noqa: E402
-from hazard_search_env.env import HazardSearchParallelEnv  # noqa: E402
+from hazard_search_env.core.config import HazardSearchConfig  # noqa: E402
+from hazard_search_env.env.parallel import HazardSearchParallelEnv  # noqa: E402
 
 torch.set_num_threads(1)
 

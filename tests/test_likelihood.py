@@ -1,4 +1,4 @@
-"""Tests for ``hazard_search_env.likelihood.BinaryModel``: against the rfs likelihoods (bit for
+"""Tests for ``hazard_search_env.core.likelihood.BinaryModel``: against the rfs likelihoods (bit for
 bit), independent brute force (itertools, math.prod), and the world's ground-truth formula."""
 
 from __future__ import annotations
@@ -10,16 +10,17 @@ import math
 import numpy as np
 import pytest
 
-from hazard_search_env import likelihood, rfs
-from hazard_search_env.config import HazardSearchConfig
-from hazard_search_env.likelihood import BinaryModel
-from hazard_search_env.models import (
+from hazard_search_env.beliefs.exact import rfs
+from hazard_search_env.core import likelihood
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.likelihood import BinaryModel
+from hazard_search_env.core.models import (
     TruncatedGaussian,
     cell_average,
     cell_average_and_gradient,
     lattice_samples,
 )
-from hazard_search_env.world import World
+from hazard_search_env.core.world import World
 
 SENSOR = TruncatedGaussian(0.05, 2.0, 6.0)
 FAILURE = TruncatedGaussian(0.1, 1.5, 2.0)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env.metrics import cardinality_error, entropy, gospa, ospa, ospa_and_gospa
+from hazard_search_env.core.metrics import cardinality_error, entropy, gospa, ospa, ospa_and_gospa
 
 
 def brute_ospa(x, y, c, p):

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env.models import (
+from hazard_search_env.core.models import (
     TruncatedGaussian,
     cell_average,
     cell_average_and_gradient,

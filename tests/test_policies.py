@@ -8,7 +8,7 @@ from agents.heuristics import LawnmowerPolicy, RandomPolicy
 from agents.mi_gradient import MIGradientPolicy
 from baselines.common import make_policy, run_episode
 from hazard_search_env import hazard_search_v0
-from hazard_search_env.config import HazardSearchConfig
+from hazard_search_env.core.config import HazardSearchConfig
 
 EASY = {"targets": [[12.0, 9.0]], "hazards": []}
 HAZARD_BETWEEN = {"targets": [[9.0, 9.0]], "hazards": [[5.0, 5.0]]}
@@ -78,7 +78,7 @@ def test_lawnmower_sweeps_its_strip_and_random_is_seeded():
 def test_critical_point_planner_goes_around_a_believed_hazard():
     """At a critical point the robot heads for the uncertain leaf along a path that its hazard
     belief says is safe (model-based, no hand-made repulsion)."""
-    from hazard_search_env.rfs import RFSDistribution
+    from hazard_search_env.beliefs.exact.rfs import RFSDistribution
 
     env = hazard_search_v0.parallel_env(n_robots=1, n_hazards=0)
     env.reset(seed=0, options={"robots": [[2.5, 10.0]], "hazards": []})
@@ -126,7 +126,7 @@ def test_clique_cap_keeps_the_robot_and_its_nearest_known_robots():
     assert MIGradientPolicy(max_clique_robots=1).clique_positions(view).shape == (1, 2)
     # the gradient is the belief's for the kept rows
     pol = MIGradientPolicy("full", max_clique_robots=3)
-    from hazard_search_env.comms import disk_adjacency
+    from hazard_search_env.core.comms import disk_adjacency
     kept = np.array(positions)[[0, 2, 5]]
     g, mi = view.belief.information_gradient(kept, "full", disk_adjacency(kept, 12.0))
     g2, mi2 = pol.gradient(view)
@@ -233,7 +233,7 @@ def test_block_exposure_matches_the_dense_sum():
 
 def test_planner_cache_follows_the_hazard_occupancy():
     """A changed hazard belief gives a new weighted graph; the old one is found again."""
-    from hazard_search_env.rfs import RFSDistribution
+    from hazard_search_env.beliefs.exact.rfs import RFSDistribution
 
     env = hazard_search_v0.parallel_env(n_robots=1, n_hazards=0)
     env.reset(seed=0, options={"robots": [[2.5, 10.0]], "hazards": []})
@@ -306,7 +306,7 @@ def test_planner_parameters_are_validated(kwargs):
 
 def test_the_reference_without_its_planner_is_the_paper_controller():
     from baselines.common import make_policy
-    from hazard_search_env.control import direction
+    from hazard_search_env.core.control import direction
 
     pol = make_policy("mi_gradient:ff:noplanner")
     assert pol.name == "mi_gradient:ff:noplanner" and not pol.planner

@@ -27,8 +27,8 @@ from agents.ppo import (  # noqa: E402
 )
 from baselines import train_ppo  # noqa: E402
 from baselines.evaluate import QUICK  # noqa: E402
-from hazard_search_env.config import HazardSearchConfig  # noqa: E402
-from hazard_search_env.env import HazardSearchParallelEnv  # noqa: E402
+from hazard_search_env.core.config import HazardSearchConfig  # noqa: E402
+from hazard_search_env.env.parallel import HazardSearchParallelEnv  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = HazardSearchConfig().replace(**QUICK, max_cycles=5)

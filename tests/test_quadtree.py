@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hazard_search_env.quadtree import Quadtree
+from hazard_search_env.beliefs.exact.quadtree import Quadtree
 
 
 def make(**kw):

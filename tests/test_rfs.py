@@ -1,4 +1,4 @@
-"""Tests for ``hazard_search_env.rfs`` against independent brute force (itertools, dicts)."""
+"""Tests for ``hazard_search_env.beliefs.exact.rfs`` against independent brute force (itertools, dicts)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hazard_search_env import likelihood, rfs
-from hazard_search_env import sets as set_enum
-from hazard_search_env.rfs import RFSDistribution
+from hazard_search_env.beliefs.exact import rfs
+from hazard_search_env.beliefs.exact.rfs import RFSDistribution
+from hazard_search_env.core import likelihood
+from hazard_search_env.core import sets as set_enum
 
 # ---------------------------------------------------------------------------------------------
 # brute-force helpers (no use of the implementation under test)

@@ -18,8 +18,8 @@ pytest.importorskip("ray.rllib")
 from agents.rllib import RLlibPolicy, env_creator, module_path  # noqa: E402
 from baselines import evaluate, train_rllib  # noqa: E402
 from baselines.common import make_policy  # noqa: E402
-from hazard_search_env.config import HazardSearchConfig  # noqa: E402
-from hazard_search_env.env import HazardSearchParallelEnv  # noqa: E402
+from hazard_search_env.core.config import HazardSearchConfig  # noqa: E402
+from hazard_search_env.env.parallel import HazardSearchParallelEnv  # noqa: E402
 
 QUICK = {**evaluate.QUICK, "max_cycles": 25}
 

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 
 def rss_mib() -> float:

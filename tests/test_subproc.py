@@ -6,7 +6,7 @@ import numpy as np
 
 from agents.ppo import ParallelEnvVecEnv
 from agents.subproc import SubprocParallelVecEnv
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 SMALL = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
              max_targets=2, max_hazards=1, hazard_cells=(4, 4), hazard_base_clearance=2.0,

@@ -53,8 +53,8 @@ def _digest(*arrays) -> str:
 def run(name: str) -> list[str]:
     """Run episode ``name`` and return one digest per step (the reset first)."""
     from baselines.common import make_policy
-    from hazard_search_env.config import HazardSearchConfig
-    from hazard_search_env.env import HazardSearchParallelEnv
+    from hazard_search_env.core.config import HazardSearchConfig
+    from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
     overrides, spec, seed, steps = EPISODES[name]
     overrides = dict(overrides)

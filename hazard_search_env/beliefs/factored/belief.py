@@ -1,6 +1,6 @@
 """The factored belief: independent Bernoulli cells on fixed fine grids (``belief="factored"``).
 
-The exact filter (:class:`~hazard_search_env.estimator.ExactBelief`) keeps a distribution over
+The exact filter (:class:`~hazard_search_env.beliefs.exact.belief.ExactBelief`) keeps a distribution over
 every set of at most ``k_max`` cells, ``C(m, k_max)`` numbers.  This belief keeps one number per
 cell instead, ``p_j = P(j in X)`` on a regular target grid of side ``min_leaf_size`` and
 ``r_k = P(k in H)`` on the regular hazard grid ``hazard_cells``, and treats the cells as
@@ -60,16 +60,16 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from . import factored_mi
-from ._stamps import new_stamp
-from ._validation import as_float_array
-from .belief import IncorporateResult
-from .cliques import method_robots
-from .config import HazardSearchConfig
-from .grids import LocalRows, RegularGrid
-from .models import TruncatedGaussian
-from .observation import PixelGrid
-from .world import Measurement
+from hazard_search_env.beliefs.exact.cliques import method_robots
+from hazard_search_env.beliefs.factored import information as factored_mi
+from hazard_search_env.beliefs.protocol import IncorporateResult
+from hazard_search_env.core._stamps import new_stamp
+from hazard_search_env.core._validation import as_float_array
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.grids import LocalRows, RegularGrid
+from hazard_search_env.core.models import TruncatedGaussian
+from hazard_search_env.core.pixels import PixelGrid
+from hazard_search_env.core.world import Measurement
 
 __all__ = ["FactoredBelief", "RowMemo", "reading_informations", "prior_mean"]
 
@@ -135,7 +135,7 @@ class RowMemo:
 class FactoredBelief:
     """Independent Bernoulli target and hazard cells (see the module docstring).
 
-    Implements :class:`~hazard_search_env.belief.Belief`.
+    Implements :class:`~hazard_search_env.beliefs.protocol.Belief`.
 
     Parameters
     ----------

@@ -3,7 +3,7 @@
 A belief is one robot's (or the base station's, or the team's) knowledge of the targets and the
 hazards.  The RL side talks to beliefs only through :class:`Belief`, so a second filter (a
 factored, per-cell belief that scales to large worlds) can replace today's exact RFS filter
-(:class:`~hazard_search_env.estimator.ExactBelief`) without the env, the observations, the
+(:class:`~hazard_search_env.beliefs.exact.belief.ExactBelief`) without the env, the observations, the
 rewards, the infos, the rendering or any policy changing.
 
 Conventions:
@@ -24,10 +24,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ._stamps import new_stamp
-from .config import HazardSearchConfig
-from .observation import PixelGrid
-from .world import Measurement
+from hazard_search_env.core._stamps import new_stamp
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.pixels import PixelGrid
+from hazard_search_env.core.world import Measurement
 
 __all__ = ["Belief", "IncorporateResult", "new_stamp"]
 

@@ -2,7 +2,7 @@
 
 A policy never gets the env.  ``env.view(agent)`` returns a :class:`RobotView`: the robot's own
 belief (through :class:`ReadOnlyBelief`, which exposes the queries of the
-:class:`~hazard_search_env.belief.Belief` protocol and none of its mutations), its own position,
+:class:`~hazard_search_env.beliefs.protocol.Belief` protocol and none of its mutations), its own position,
 the ids and positions of the robots it knows of (within ``R_c``, with whom it exchanges
 positions under Alg. 1), the step, and the config.  Ground truth (true targets and hazards, the
 robots it cannot hear) is not in it.
@@ -15,16 +15,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .belief import Belief
-from .config import HazardSearchConfig
-from .observation import PixelGrid
-from .world import Measurement
+from hazard_search_env.beliefs.protocol import Belief
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.pixels import PixelGrid
+from hazard_search_env.core.world import Measurement
 
 __all__ = ["ReadOnlyBelief", "RobotView"]
 
 
 class ReadOnlyBelief:
-    """The queries of a :class:`~hazard_search_env.belief.Belief`, without ``incorporate``.
+    """The queries of a :class:`~hazard_search_env.beliefs.protocol.Belief`, without ``incorporate``.
 
     Every call goes to the wrapped belief, so the answers are the belief's own, bit for bit.
     """

@@ -10,15 +10,15 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from .belief import Belief, IncorporateResult
-from .comms import Communication, disk_adjacency, disk_neighbors
-from .config import HazardSearchConfig
-from .estimator import ExactBelief, ModelMemo
-from .factored import FactoredBelief, RowMemo, reading_informations
-from .metrics import ospa_and_gospa
-from .observation import GLOBAL_SHAPE, ObservationLayout, PixelGrid
-from .views import ReadOnlyBelief, RobotView
-from .world import Measurement, World
+from hazard_search_env.beliefs.exact.belief import ExactBelief, ModelMemo
+from hazard_search_env.beliefs.factored.belief import FactoredBelief, RowMemo, reading_informations
+from hazard_search_env.beliefs.protocol import Belief, IncorporateResult
+from hazard_search_env.core.comms import Communication, disk_adjacency, disk_neighbors
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.metrics import ospa_and_gospa
+from hazard_search_env.core.world import Measurement, World
+from hazard_search_env.env.observation import GLOBAL_SHAPE, ObservationLayout, PixelGrid
+from hazard_search_env.env.views import ReadOnlyBelief, RobotView
 
 __all__ = ["HazardSearchParallelEnv"]
 
@@ -537,7 +537,7 @@ class HazardSearchParallelEnv(ParallelEnv):
             return None
         if self.world is None:
             raise RuntimeError("render() called before reset()")
-        from .rendering import figure_to_rgb, render_frame
+        from hazard_search_env.env.rendering import figure_to_rgb, render_frame
 
         self._fig = render_frame(self.world, self.estimators[0], self.entropy_history[0],
                                  self.cells_history[0], fig=self._fig, step=self.t)
@@ -545,7 +545,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         if mode == "rgb_array":
             return frame
         if self._viewer is None:
-            from .rendering import HumanViewer
+            from hazard_search_env.env.rendering import HumanViewer
 
             self._viewer = HumanViewer(self.metadata["render_fps"])
         self._viewer.show(frame)

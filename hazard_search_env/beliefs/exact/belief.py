@@ -1,6 +1,6 @@
 """The exact belief: target quadtree + target RFS, hazard grid + hazard RFS, measurement log.
 
-:class:`ExactBelief` implements the :class:`~hazard_search_env.belief.Belief` protocol with the
+:class:`ExactBelief` implements the :class:`~hazard_search_env.beliefs.protocol.Belief` protocol with the
 paper's filters (it is the yardstick any other belief is checked against; ``Estimator`` is its
 older name).
 
@@ -22,15 +22,15 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from . import information, rfs
-from ._validation import as_float_array
-from .belief import IncorporateResult
-from .config import HazardSearchConfig
-from .exact_sums import EpochPosterior
-from .likelihood import BinaryModel
-from .observation import PixelGrid
-from .quadtree import Quadtree, cells_to_refine
-from .world import Measurement
+from hazard_search_env.beliefs.exact import information, rfs
+from hazard_search_env.beliefs.exact.exact_sums import EpochPosterior
+from hazard_search_env.beliefs.exact.quadtree import Quadtree, cells_to_refine
+from hazard_search_env.beliefs.protocol import IncorporateResult
+from hazard_search_env.core._validation import as_float_array
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.likelihood import BinaryModel
+from hazard_search_env.core.pixels import PixelGrid
+from hazard_search_env.core.world import Measurement
 
 __all__ = ["ExactBelief", "Estimator", "IncorporateResult", "ModelMemo"]
 
@@ -141,7 +141,7 @@ class ModelMemo:
 class ExactBelief:
     """A robot's (or the base station's, or the team's) exact belief about targets and hazards.
 
-    Implements :class:`~hazard_search_env.belief.Belief`.
+    Implements :class:`~hazard_search_env.beliefs.protocol.Belief`.
 
     Parameters
     ----------

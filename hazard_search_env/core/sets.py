@@ -32,7 +32,7 @@ from math import comb
 import numpy as np
 import scipy.sparse
 
-from ._validation import check_scalar
+from hazard_search_env.core._validation import check_scalar
 
 __all__ = [
     "enumerate_sets",
@@ -91,7 +91,7 @@ class _Enumeration:
     ``C(m - 1 - a, d - 1)`` rows of the size ``d - 1`` block.  So each block is ``m``
     contiguous suffixes of the previous block, each with one label in front.  ``plan`` lists
     these copies as ``(a, src_lo, src_hi, dst_lo, dst_hi)`` row ranges; the enumeration itself
-    and the per-set sums of :func:`~hazard_search_env.likelihood._log_sums` are built from it
+    and the per-set sums of :func:`~hazard_search_env.core.likelihood._log_sums` are built from it
     with contiguous slices only.
 
     ``projections`` holds the row maps of :meth:`projection`, which derive from this

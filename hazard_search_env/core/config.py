@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from . import limits
-from .likelihood import BinaryModel
-from .models import TruncatedGaussian
+from hazard_search_env.core import limits
+from hazard_search_env.core.likelihood import BinaryModel
+from hazard_search_env.core.models import TruncatedGaussian
 
 __all__ = ["HazardSearchConfig", "REFINE_RULES", "REWARD_MODES", "APPROXIMATIONS", "BELIEFS",
            "START_LAYOUTS"]
@@ -358,9 +358,9 @@ class HazardSearchConfig:
 
     @classmethod
     def from_scenario(cls, name: str, **overrides: Any) -> HazardSearchConfig:
-        """The config of a named preset of :data:`~hazard_search_env.scenarios.SCENARIOS` with
+        """The config of a named preset of :data:`~hazard_search_env.scenarios.presets.SCENARIOS` with
         ``overrides`` applied (validated; unknown keys raise)."""
-        from .scenarios import scenario_fields
+        from hazard_search_env.scenarios.presets import scenario_fields
 
         fields = scenario_fields(name)
         fields.update(overrides)

@@ -14,8 +14,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .config import HazardSearchConfig
-from .env import HazardSearchParallelEnv
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 __all__ = ["HazardSearchGymEnv", "HazardSearchTeamGymEnv"]
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_float_array, check_scalar
+from hazard_search_env.core._validation import as_float_array, check_scalar
 
 __all__ = ["direction", "displacement", "control_step"]
 

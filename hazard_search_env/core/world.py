@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_float_array
-from .config import HazardSearchConfig
-from .control import displacement
+from hazard_search_env.core._validation import as_float_array
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.control import displacement
 
 __all__ = ["Measurement", "World", "start_positions"]
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ._validation import as_float_array, check_scalar
+from hazard_search_env.core._validation import as_float_array, check_scalar
 
 __all__ = ["ospa", "gospa", "ospa_and_gospa", "cardinality_error", "entropy"]
 

@@ -2,11 +2,11 @@
 
 A facade with the historical public names of the information side of the math core:
 
-* :mod:`~hazard_search_env.mi`: the MI engine, ``I[V_C, Z_C]`` of a clique and its analytic
+* :mod:`~hazard_search_env.beliefs.exact.mi`: the MI engine, ``I[V_C, Z_C]`` of a clique and its analytic
   gradient (eqs. 6, 15-22), the measurements' total correlation and the single-robot MI;
-* :mod:`~hazard_search_env.cliques`: the overlap graph and cliques of Alg. 2 and the gradient
+* :mod:`~hazard_search_env.beliefs.exact.cliques`: the overlap graph and cliques of Alg. 2 and the gradient
   approximations of Sec. VI;
-* :mod:`~hazard_search_env.control`: the control law of eq. (23).
+* :mod:`~hazard_search_env.core.control`: the control law of eq. (23).
 
 References
 ----------
@@ -16,7 +16,7 @@ Gathering in Hazardous Environments", IEEE CDC 2012, eqs. (2)-(6), (15)-(23), Al
 
 from __future__ import annotations
 
-from .cliques import (
+from hazard_search_env.beliefs.exact.cliques import (
     METHODS,
     approximate_gradient,
     clique_of,
@@ -24,8 +24,7 @@ from .cliques import (
     method_robots,
     overlap_graph,
 )
-from .control import control_step
-from .mi import (
+from hazard_search_env.beliefs.exact.mi import (
     measurement_information,
     measurement_information_and_gradient,
     mutual_information,
@@ -34,6 +33,7 @@ from .mi import (
     reading_information,
     single_robot_information,
 )
+from hazard_search_env.core.control import control_step
 
 __all__ = [
     "METHODS",

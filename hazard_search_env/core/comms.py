@@ -47,7 +47,7 @@ from collections import deque
 
 import numpy as np
 
-from .world import Measurement
+from hazard_search_env.core.world import Measurement
 
 __all__ = ["Communication", "disk_adjacency", "disk_neighbors"]
 

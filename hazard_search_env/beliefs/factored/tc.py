@@ -1,7 +1,7 @@
 """Total correlation ``TC[Z | X]`` of a clique's readings for a factored belief (shared hazards).
 
 Pure math on arrays (numpy only).  The model and notation are those of
-:mod:`~hazard_search_env.factored_mi` (eqs. 2, 3, 6 of Dames et al., CDC 2012): targets
+:mod:`~hazard_search_env.beliefs.factored.information` (eqs. 2, 3, 6 of Dames et al., CDC 2012): targets
 ``x_j ~ Bern(p_j)``, hazards ``h_k ~ Bern(r_k)``, robot ``i`` works with probability
 ``w_i(H) = (1 - p_f) prod_k (1 - alpha_ik)^{h_k}`` and a working robot reads ``z_i = 0`` with
 probability ``c a_i``, ``c = 1 - p_fp``, ``a_i = prod_j (1 - mu_ij)^{x_j}``.  This module computes
@@ -28,7 +28,7 @@ With ``u_i = -log a_i = sum_j x_j l_ij``, ``l_ij = -log(1 - mu_ij)``, ``D`` is a
 (analytic in a strip) function of ``u``: ``P(z | a) = prod_{i in S1(z)} (1 - c a_i) Q_z(a)`` with
 ``Q_z(a) = sum_{V subset S0(z)} P_W(z u V) prod_{i in V} c a_i`` a polynomial with positive
 coefficients (``P_W`` the law of the working set, from the ``m_U`` of
-:mod:`~hazard_search_env.factored_mi` by Moebius inversion), and
+:mod:`~hazard_search_env.beliefs.factored.information` by Moebius inversion), and
 ``prod_i P(z_i | a_i) = prod_{S1} m_i (1 - c a_i) prod_{S0} (1 - m_i + m_i c a_i)``.
 
 1. *Support*: ``u_i`` lies in ``[0, sum_j l_ij]``; a Chernoff cut

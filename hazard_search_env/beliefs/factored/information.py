@@ -3,7 +3,7 @@
 Pure math on arrays (numpy only, no environment state).  The belief is factored: targets
 ``x_j ~ Bernoulli(p_j)`` independent over the ``M`` target cells, hazards ``h_k ~ Bernoulli(r_k)``
 independent over the ``K`` hazard cells, ``X`` independent of ``H``.  Model (eqs. 2, 3, 6 of
-Dames et al., CDC 2012; the same as the exact engine :mod:`~hazard_search_env.mi`): robot ``i``
+Dames et al., CDC 2012; the same as the exact engine :mod:`~hazard_search_env.beliefs.exact.mi`): robot ``i``
 works with probability ``w_i(H) = (1 - p_f) prod_k (1 - alpha_ik)^{h_k}`` (eq. 2); a failed robot
 reads ``z_i = 0``; a working robot reads ``z_i = 0`` with probability ``c a_i(X)``,
 ``c = 1 - p_fp``, ``a_i(X) = prod_j (1 - mu_ij)^{x_j}`` (eq. 3), independently given ``X``.
@@ -55,7 +55,7 @@ splits the information into
   ``X``).  :func:`shared_hazard_robots` tells the caller whether that holds.  When hazards are
   shared, ``TC = sum_G TC[Z_G | X]`` over the connected components ``G`` of the shared-hazard
   graph (robots given ``X`` are independent across components), and each component's term is
-  computed by :mod:`hazard_search_env.factored_tc` (a characteristic-function quadrature in
+  computed by :mod:`hazard_search_env.beliefs.factored.tc` (a characteristic-function quadrature in
   ``u = -log a``: windowed FFT of the smooth integrand, ``phi(w) = prod_j (1 - p_j + p_j
   e^{i w . l_j})`` factored by the set of robots that see each cell; analytic gradient; cost
   ``N^|G|`` with ``N`` about 50-200, linear in cells) when ``|G| <= TC_MAX_ROBOTS`` (2).
@@ -108,8 +108,9 @@ import functools
 
 import numpy as np
 
-from . import factored_tc, factored_tc_bound
-from ._validation import as_float_array, check_probability_array, check_scalar
+from hazard_search_env.beliefs.factored import tc as factored_tc
+from hazard_search_env.beliefs.factored import tc_bound as factored_tc_bound
+from hazard_search_env.core._validation import as_float_array, check_probability_array, check_scalar
 
 __all__ = [
     "reading_information",
@@ -692,7 +693,7 @@ def total_correlation(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
 
     ``TC[Z | X] = sum_G TC[Z_G | X]`` over the shared-hazard components ``G`` (see
     :func:`hazard_search_env.factored_tc.shared_hazard_components`), each by the
-    characteristic-function quadrature of :mod:`hazard_search_env.factored_tc`; the returned
+    characteristic-function quadrature of :mod:`hazard_search_env.beliefs.factored.tc`; the returned
     error is the sum of the components' bounds (rigorous Chernoff tail plus the a-posteriori
     aliasing estimate).  Zero when :func:`shared_hazard_robots` is false.  Components of
     more than ``TC_LIMIT_ROBOTS`` (3) robots are refused (``N^n`` cost).  Arguments as in

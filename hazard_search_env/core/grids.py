@@ -19,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .models import TruncatedGaussian, lattice_samples
+from hazard_search_env.core.models import TruncatedGaussian, lattice_samples
 
 __all__ = ["RegularGrid", "LocalRows"]
 

@@ -5,7 +5,7 @@ of Sec. IV-A; its connected components are the cliques ``C_i`` of Alg. 2, and ea
 mutual information ``I[V_C, Z_C]`` (eq. 18) is exact for its robots.  :func:`approximate_gradient`
 evaluates robot ``i``'s gradient under the paper's method (``"ff"``) and under the alternatives
 compared in Sec. VI (``"full"``, ``"sn"``, ``"pw"``, ``"fi"``), all through the engine of
-:mod:`~hazard_search_env.mi`.
+:mod:`~hazard_search_env.beliefs.exact.mi`.
 
 References
 ----------
@@ -21,8 +21,8 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ._validation import as_float_array
-from .mi import _build, _check_inputs, _evaluate, _subproblem
+from hazard_search_env.beliefs.exact.mi import _build, _check_inputs, _evaluate, _subproblem
+from hazard_search_env.core._validation import as_float_array
 
 __all__ = [
     "METHODS",

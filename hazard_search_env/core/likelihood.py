@@ -34,9 +34,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._validation import as_float_array, check_probability_array, check_scalar
-from .models import CellSamples, TruncatedGaussian, cell_average, cell_average_and_gradient
-from .sets import _as_sets, _canonical_entry, _cells_for, _Enumeration
+from hazard_search_env.core._validation import as_float_array, check_probability_array, check_scalar
+from hazard_search_env.core.models import (
+    CellSamples,
+    TruncatedGaussian,
+    cell_average,
+    cell_average_and_gradient,
+)
+from hazard_search_env.core.sets import _as_sets, _canonical_entry, _cells_for, _Enumeration
 
 __all__ = [
     "BinaryModel",
@@ -424,7 +429,7 @@ def joint_detection_likelihood(
         ``True`` where ``f_i = 0``.  Default: all alive.  A failed robot must read ``z = 0``.
     log : bool
         Return the natural log of the likelihood (``-inf`` where it is 0).  Use it (with
-        :meth:`~hazard_search_env.rfs.RFSDistribution.update_log`) when very many readings are
+        :meth:`~hazard_search_env.beliefs.exact.rfs.RFSDistribution.update_log`) when very many readings are
         combined: the linear value can underflow to 0, the log cannot.
     check : bool
         Validate the arguments (default).  Internal callers whose ``mu`` comes from

@@ -22,7 +22,7 @@ from math import comb
 
 import numpy as np
 
-from ._validation import as_float_array
+from hazard_search_env.core._validation import as_float_array
 
 _PROB_TOL = 1e-6
 

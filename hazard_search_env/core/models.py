@@ -31,7 +31,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validation import as_float_array, check_scalar
+from hazard_search_env.core._validation import as_float_array, check_scalar
 
 __all__ = [
     "TruncatedGaussian",

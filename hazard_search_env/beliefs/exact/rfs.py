@@ -5,8 +5,8 @@ stored in the canonical order of :func:`~hazard_search_env.sets.enumerate_sets`,
 updates of eqs. (9)-(12), the projection onto a footprint (eq. 13, Theorem 1), the marginals of
 eq. (14) and the changes of the cells of Sec. V (Alg. 3 and 4, splits and merges).
 
-This module is also the historical home of the set enumeration (:mod:`~hazard_search_env.sets`)
-and of the measurement likelihoods (:mod:`~hazard_search_env.likelihood`); their public names are
+This module is also the historical home of the set enumeration (:mod:`~hazard_search_env.core.sets`)
+and of the measurement likelihoods (:mod:`~hazard_search_env.core.likelihood`); their public names are
 re-exported here unchanged.
 
 References
@@ -22,9 +22,9 @@ from math import comb
 
 import numpy as np
 
-from ._stamps import new_stamp
-from ._validation import as_float_array, check_scalar
-from .likelihood import (
+from hazard_search_env.core._stamps import new_stamp
+from hazard_search_env.core._validation import as_float_array, check_scalar
+from hazard_search_env.core.likelihood import (
     _detection,
     _joint,
     detection_likelihood,
@@ -32,7 +32,7 @@ from .likelihood import (
     joint_survival_likelihood,
     survival_likelihood,
 )
-from .sets import (
+from hazard_search_env.core.sets import (
     _as_count,
     _as_sets,
     _check_rows,
