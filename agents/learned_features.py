@@ -55,6 +55,7 @@ import math
 import numpy as np
 
 from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.numerics import binary_entropy, clip_open_unit
 from hazard_search_env.env.observation import ObservationLayout
 from hazard_search_env.env.views import RobotView
 
@@ -67,13 +68,12 @@ BLOCKS = (("mf_info", 4), ("seen_entropy", 4), ("risk", 4), ("goal", 6), ("summa
 
 
 def _clip01(p: np.ndarray) -> np.ndarray:
-    return np.minimum(np.maximum(p, 1e-12), 1.0 - 1e-12)
+    return clip_open_unit(p, 1e-12)
 
 
 def _h(p: np.ndarray) -> np.ndarray:
     """Binary entropy in nats, safe at 0 and 1."""
-    p = _clip01(p)
-    return -(p * np.log(p) + (1.0 - p) * np.log1p(-p))
+    return binary_entropy(p, clip=1e-12)
 
 
 def _dh(p: np.ndarray) -> np.ndarray:

@@ -76,6 +76,7 @@ from hazard_search_env.beliefs.exact import information
 from hazard_search_env.core.comms import disk_adjacency
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.control import direction
+from hazard_search_env.core.numerics import binary_entropy
 from hazard_search_env.env.views import RobotView
 
 from .base import views_for
@@ -156,11 +157,6 @@ class _Lattice:
         for i in range(0, nx, side):
             for j in range(0, ny, side):
                 yield idx[i:i + side, j:j + side].ravel()
-
-
-def _binary_entropy(p: np.ndarray) -> np.ndarray:
-    p = np.clip(p, 1e-12, 1 - 1e-12)
-    return -(p * np.log(p) + (1 - p) * np.log1p(-p))
 
 
 class MIGradientPolicy:
@@ -397,7 +393,7 @@ class MIGradientPolicy:
         start = int(np.argmin(np.linalg.norm(nodes - q, axis=1)))
         cost, pred = dijkstra(graph, indices=start, return_predecessors=True)
         centers = e.target_centers
-        h = _binary_entropy(e.target_occupancy())
+        h = binary_entropy(e.target_occupancy(), clip=1e-12)
         if h.max() >= self.resolved_entropy:
             goal_nodes = self._goal_nodes(lat, centers)
             best = int(np.argmax(h / (cost[goal_nodes] + cfg.sensor_radius)))

@@ -79,6 +79,7 @@ from hazard_search_env.beliefs.exact.footprint import (
 )
 from hazard_search_env.core._validation import as_float_array, check_probability_array, check_scalar
 from hazard_search_env.core.likelihood import BinaryModel, leak_model
+from hazard_search_env.core.numerics import binary_entropy, log_or_zero
 from hazard_search_env.core.sets import _canonical_entry, _project_entry
 
 if TYPE_CHECKING:
@@ -278,25 +279,6 @@ def _set_products(sets: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.prod(padded[sets], axis=1)
 
 
-def _binary_entropy(p: np.ndarray) -> np.ndarray:
-    """``h(p) = -p log p - (1 - p) log(1 - p)`` in nats, with ``0 log 0 = 0``.
-
-    ``entr(p) + entr(1 - p)`` (scipy) up to the last bit of the logarithm, at about a third
-    of the cost.
-    """
-    q = 1.0 - p
-    a = p * _xlogx_terms(p)
-    a += q * _xlogx_terms(q)
-    return np.negative(a, out=a)
-
-
-def _xlogx_terms(p: np.ndarray) -> np.ndarray:
-    """``log p`` where ``p > 0`` and 0 elsewhere (terms with ``p = 0`` carry no weight)."""
-    out = np.zeros_like(p)
-    np.log(p, out=out, where=p > 0.0)
-    return out
-
-
 def _marginal_logs(pz: np.ndarray, n: int) -> np.ndarray:
     """``sum_i log P(z_i)`` for every joint ``Z`` as ``(2^n,)``."""
     t = pz.reshape((2,) * n) if n else pz
@@ -306,7 +288,7 @@ def _marginal_logs(pz: np.ndarray, n: int) -> np.ndarray:
         marg = t.sum(axis=axes)
         shape = [1] * n
         shape[i] = 2
-        total = total + _xlogx_terms(marg).reshape(shape)
+        total = total + log_or_zero(marg).reshape(shape)
     return total.reshape(-1)
 
 
@@ -345,10 +327,10 @@ def _evaluate(prob: _Problem, objective: str, want_grad: bool):
         t, stored = _target_forward(pf, s0[:, sl], c1[:, sl], keep=want_grad and single)
         pz += t @ phi[sl]
         if objective == "mi" and not want_grad:
-            neg_cond_entropy += float(np.einsum("zv,zv,v->", t, _xlogx_terms(t), phi[sl]))
+            neg_cond_entropy += float(np.einsum("zv,zv,v->", t, log_or_zero(t), phi[sl]))
         if single:
             first = (t, stored)
-    log_pz = _xlogx_terms(pz)
+    log_pz = log_or_zero(pz)
     if objective == "tc":
         lz = log_pz - _marginal_logs(pz, n)
     if not want_grad:
@@ -367,7 +349,7 @@ def _evaluate(prob: _Problem, objective: str, want_grad: bool):
         else:
             t, stored = _target_forward(pf, s0[:, sl], c1[:, sl], keep=True)
         if objective == "mi":
-            gbar = _xlogx_terms(t)
+            gbar = log_or_zero(t)
             gbar -= log_pz[:, None]
             gbar[t <= 0.0] = 0.0
         else:
@@ -611,6 +593,6 @@ def _reading_information(ts, phi, hs, psi, mu_i, alpha_i, detection: BinaryModel
         miss = detection.joint_likelihood(ts, mu_i[None], no, check=False)
     p1 = survive * (1.0 - miss)
     pz = float(phi @ p1)
-    h_z = float(_binary_entropy(np.array([pz]))[0])
-    h_z_given_x = float(phi @ _binary_entropy(p1))
+    h_z = float(binary_entropy(np.array([pz]))[0])
+    h_z_given_x = float(phi @ binary_entropy(p1))
     return max(h_z - h_z_given_x, 0.0)

@@ -68,6 +68,7 @@ from hazard_search_env.core._validation import as_float_array
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.grids import LocalRows, RegularGrid
 from hazard_search_env.core.models import TruncatedGaussian
+from hazard_search_env.core.numerics import binary_entropy
 from hazard_search_env.core.pixels import PixelGrid
 from hazard_search_env.core.world import Measurement
 
@@ -160,7 +161,7 @@ class FactoredBelief:
         self.hazard_grid = RegularGrid(c.width, c.height, c.hazard_cells, c.sample_spacing)
         m_t, m_h = self.target_grid.n_cells, self.hazard_grid.n_cells
         self._p = np.full(m_t, prior_mean(c.max_targets, m_t, c.prior) / m_t)
-        self._hp = _binary_entropy(self._p)  # per-cell entropy, kept up to date
+        self._hp = binary_entropy(self._p, floor=1e-300)  # per-cell entropy, kept up to date
         self._r = np.full(m_h, prior_mean(c.max_hazards, m_h, c.prior) / m_h)
         self.log: list[Measurement] = []
         self.keys: set[tuple[int, int, int]] = set()
@@ -209,7 +210,7 @@ class FactoredBelief:
             if not np.all((v >= 0.0) & (v <= 1.0)):
                 raise ValueError(f"{name} must lie in [0, 1]")
             setattr(self, "_" + name, v)
-        self._hp = _binary_entropy(self._p)
+        self._hp = binary_entropy(self._p, floor=1e-300)
         self._changed()
 
     # ---- cells ------------------------------------------------------------------------------
@@ -291,7 +292,7 @@ class FactoredBelief:
             self._p, touched = _binary_update(self._p, self.target_rows(q[working]), z[working],
                                               c.p_fp)
             self._hp = self._hp.copy()
-            self._hp[touched] = _binary_entropy(self._p[touched])
+            self._hp[touched] = binary_entropy(self._p[touched], floor=1e-300)
         self._changed()
         h1 = self.entropy()
         return IncorporateResult(len(new), h0, h1, h1, 0, 0)
@@ -583,12 +584,6 @@ def _axis_overlaps(e0: np.ndarray, e1: np.ndarray, side: float, n: int):
     ov = np.clip(np.minimum(e1[:, None], c0[None] + side) - np.maximum(e0[:, None], c0[None]),
                  0.0, None)
     return lo, ov
-
-
-def _binary_entropy(p: np.ndarray) -> np.ndarray:
-    q = np.clip(p, 1e-300, 1.0)
-    q1 = np.clip(1.0 - p, 1e-300, 1.0)
-    return -(p * np.log(q) + (1.0 - p) * np.log(q1))
 
 
 def _points(q) -> np.ndarray:
