@@ -6,7 +6,8 @@ For ``k_max = 4`` and 16, 32, 48, 64 cells (2,517 / 41,449 / 213,053 / 679,121 s
   multiplication and normalization included:
   ``dist.update(joint_detection_likelihood(dist.sets, mu, z, p_fp))``;
 * ``update_log``: the same through the log-likelihood path (``log=True`` + ``update_log``);
-* ``epoch``: the same readings under ``batch_invariant=True`` (:mod:`hazard_search_env.beliefs.exact.exact_sums`):
+* ``epoch``: the same readings under ``batch_invariant=True``
+(:mod:`hazard_search_env.beliefs.exact.exact_sums`):
   one log-likelihood row per reading, their fixed-point sum added to an epoch, and the
   posterior recomputed from it;
 * ``gather``: one numpy gather ``values[sets]`` with a float table of length ``m + 1``,

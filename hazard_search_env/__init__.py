@@ -11,11 +11,10 @@ __version__ = "0.1.0"
 import gymnasium as _gym
 
 from hazard_search_env import _compat
-
-_compat.install()
-
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.scenarios.presets import SCENARIOS
+
+_compat.install()
 
 __all__ = ["HazardSearchConfig", "SCENARIOS", "__version__"]
 

@@ -1,6 +1,7 @@
 """Versioned module of the hazard-search environment (PettingZoo convention).
 
-``parallel_env(**kwargs)`` builds the :class:`~hazard_search_env.env.parallel.HazardSearchParallelEnv`
+``parallel_env(**kwargs)`` builds the
+:class:`~hazard_search_env.env.parallel.HazardSearchParallelEnv`
 (``raw_env`` is that class); ``env(**kwargs)`` is its AEC version via ``parallel_to_aec`` (which
 adds PettingZoo's order-enforcing wrapper).  Keyword arguments are config fields or ``config``
 and ``render_mode``.

@@ -3,7 +3,8 @@
 A belief is one robot's (or the base station's, or the team's) knowledge of the targets and the
 hazards.  The RL side talks to beliefs only through :class:`Belief`, so a second filter (a
 factored, per-cell belief that scales to large worlds) can replace today's exact RFS filter
-(:class:`~hazard_search_env.beliefs.exact.belief.ExactBelief`) without the env, the observations, the
+(:class:`~hazard_search_env.beliefs.exact.belief.ExactBelief`) without the env, the observations,
+the
 rewards, the infos, the rendering or any policy changing.
 
 Conventions:

@@ -358,7 +358,8 @@ class HazardSearchConfig:
 
     @classmethod
     def from_scenario(cls, name: str, **overrides: Any) -> HazardSearchConfig:
-        """The config of a named preset of :data:`~hazard_search_env.scenarios.presets.SCENARIOS` with
+        """The config of a named preset of :data:`~hazard_search_env.scenarios.presets.SCENARIOS`
+        with
         ``overrides`` applied (validated; unknown keys raise)."""
         from hazard_search_env.scenarios.presets import scenario_fields
 

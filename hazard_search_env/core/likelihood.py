@@ -429,7 +429,8 @@ def joint_detection_likelihood(
         ``True`` where ``f_i = 0``.  Default: all alive.  A failed robot must read ``z = 0``.
     log : bool
         Return the natural log of the likelihood (``-inf`` where it is 0).  Use it (with
-        :meth:`~hazard_search_env.beliefs.exact.rfs.RFSDistribution.update_log`) when very many readings are
+        :meth:`~hazard_search_env.beliefs.exact.rfs.RFSDistribution.update_log`) when very many
+        readings are
         combined: the linear value can underflow to 0, the log cannot.
     check : bool
         Validate the arguments (default).  Internal callers whose ``mu`` comes from

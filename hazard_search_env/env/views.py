@@ -2,7 +2,8 @@
 
 A policy never gets the env.  ``env.view(agent)`` returns a :class:`RobotView`: the robot's own
 belief (through :class:`ReadOnlyBelief`, which exposes the queries of the
-:class:`~hazard_search_env.beliefs.protocol.Belief` protocol and none of its mutations), its own position,
+:class:`~hazard_search_env.beliefs.protocol.Belief` protocol and none of its mutations), its own
+position,
 the ids and positions of the robots it knows of (within ``R_c``, with whom it exchanges
 positions under Alg. 1), the step, and the config.  Ground truth (true targets and hazards, the
 robots it cannot hear) is not in it.
@@ -24,7 +25,8 @@ __all__ = ["ReadOnlyBelief", "RobotView"]
 
 
 class ReadOnlyBelief:
-    """The queries of a :class:`~hazard_search_env.beliefs.protocol.Belief`, without ``incorporate``.
+    """The queries of a :class:`~hazard_search_env.beliefs.protocol.Belief`, without
+    ``incorporate``.
 
     Every call goes to the wrapped belief, so the answers are the belief's own, bit for bit.
     """

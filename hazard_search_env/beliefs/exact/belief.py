@@ -1,6 +1,7 @@
 """The exact belief: target quadtree + target RFS, hazard grid + hazard RFS, measurement log.
 
-:class:`ExactBelief` implements the :class:`~hazard_search_env.beliefs.protocol.Belief` protocol with the
+:class:`ExactBelief` implements the :class:`~hazard_search_env.beliefs.protocol.Belief` protocol
+with the
 paper's filters (it is the yardstick any other belief is checked against; ``Estimator`` is its
 older name).
 

@@ -2,9 +2,11 @@
 
 A facade with the historical public names of the information side of the math core:
 
-* :mod:`~hazard_search_env.beliefs.exact.mi`: the MI engine, ``I[V_C, Z_C]`` of a clique and its analytic
+* :mod:`~hazard_search_env.beliefs.exact.mi`: the MI engine, ``I[V_C, Z_C]`` of a clique and its
+analytic
   gradient (eqs. 6, 15-22), the measurements' total correlation and the single-robot MI;
-* :mod:`~hazard_search_env.beliefs.exact.cliques`: the overlap graph and cliques of Alg. 2 and the gradient
+* :mod:`~hazard_search_env.beliefs.exact.cliques`: the overlap graph and cliques of Alg. 2 and the
+gradient
   approximations of Sec. VI;
 * :mod:`~hazard_search_env.core.control`: the control law of eq. (23).
 

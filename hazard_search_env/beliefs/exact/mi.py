@@ -11,7 +11,8 @@ Model (eqs. 2, 3, 6).  For robots ``i = 1..n`` of a clique, a target set ``V`` a
     P(z_i = 0 \\mid f_i = 0, V) = (1 - p_{fp})\\, a_i(V), \\qquad
     P(f_i = 0 \\mid W) = (1 - p_f)\\, b_i(W),
 
-the noisy-OR models of :class:`~hazard_search_env.core.likelihood.BinaryModel` (``quiet`` gives these
+the noisy-OR models of :class:`~hazard_search_env.core.likelihood.BinaryModel` (``quiet`` gives
+these
 two, ``event`` their complements), and a failed robot reads ``z_i = 0``
 (``P(z_i = 1 | f_i = 1) = 0``).  Eq. (6) then factorizes over
 robots, and the hazards enter only through the probabilities of the ``2^n`` failure patterns
@@ -53,7 +54,8 @@ All functions take plain arrays: sets are ``(S, k)`` integer arrays of cell labe
 ``-1``, probabilities ``(S,)``; ``mu (n, m_T)``, ``alpha (n, m_H)`` and their gradients with
 respect to each robot's own position, ``dmu (n, m_T, 2)`` and ``dalpha (n, m_H, 2)``.  The
 distributions may be whole-world ones: every function projects them onto the labels where some
-robot's ``mu`` (resp. ``alpha``) is nonzero (Theorem 1, eq. 13, :mod:`~hazard_search_env.beliefs.exact.footprint`)
+robot's ``mu`` (resp. ``alpha``) is nonzero (Theorem 1, eq. 13,
+:mod:`~hazard_search_env.beliefs.exact.footprint`)
 before doing any work.  Alg. 2 and the approximations of Sec. VI, built on this engine, are in
 :mod:`~hazard_search_env.beliefs.exact.cliques`.
 

@@ -6,7 +6,8 @@ so a leaf at depth ``d`` has side ``root_size / 2^d`` and lower-left corner
 ``(i, j) * root_size / 2^d``.  Its parent is ``(d - 1, i // 2, j // 2)``.
 
 **Labels.**  The cell label of a leaf is its position in :attr:`Quadtree.leaves`.  The label
-convention matches :mod:`hazard_search_env.beliefs.exact.rfs`: splitting leaf ``j`` removes label ``j`` (labels
+convention matches :mod:`hazard_search_env.beliefs.exact.rfs`: splitting leaf ``j`` removes label
+``j`` (labels
 above it shift down by one) and appends the four children as the last four labels, in the order
 ``(2i, 2j), (2i+1, 2j), (2i, 2j+1), (2i+1, 2j+1)``; merging four siblings removes their labels and
 appends the parent as the last label.  The estimator applies the same change to the distribution

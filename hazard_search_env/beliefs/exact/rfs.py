@@ -6,7 +6,8 @@ updates of eqs. (9)-(12), the projection onto a footprint (eq. 13, Theorem 1), t
 eq. (14) and the changes of the cells of Sec. V (Alg. 3 and 4, splits and merges).
 
 This module is also the historical home of the set enumeration (:mod:`~hazard_search_env.core.sets`)
-and of the measurement likelihoods (:mod:`~hazard_search_env.core.likelihood`); their public names are
+and of the measurement likelihoods (:mod:`~hazard_search_env.core.likelihood`); their public names
+are
 re-exported here unchanged.
 
 References

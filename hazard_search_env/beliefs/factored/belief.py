@@ -1,6 +1,7 @@
 """The factored belief: independent Bernoulli cells on fixed fine grids (``belief="factored"``).
 
-The exact filter (:class:`~hazard_search_env.beliefs.exact.belief.ExactBelief`) keeps a distribution over
+The exact filter (:class:`~hazard_search_env.beliefs.exact.belief.ExactBelief`) keeps a
+distribution over
 every set of at most ``k_max`` cells, ``C(m, k_max)`` numbers.  This belief keeps one number per
 cell instead, ``p_j = P(j in X)`` on a regular target grid of side ``min_leaf_size`` and
 ``r_k = P(k in H)`` on the regular hazard grid ``hazard_cells``, and treats the cells as

@@ -3,7 +3,8 @@
 Pure math on arrays (numpy only, no environment state).  The belief is factored: targets
 ``x_j ~ Bernoulli(p_j)`` independent over the ``M`` target cells, hazards ``h_k ~ Bernoulli(r_k)``
 independent over the ``K`` hazard cells, ``X`` independent of ``H``.  Model (eqs. 2, 3, 6 of
-Dames et al., CDC 2012; the same as the exact engine :mod:`~hazard_search_env.beliefs.exact.mi`): robot ``i``
+Dames et al., CDC 2012; the same as the exact engine :mod:`~hazard_search_env.beliefs.exact.mi`):
+robot ``i``
 works with probability ``w_i(H) = (1 - p_f) prod_k (1 - alpha_ik)^{h_k}`` (eq. 2); a failed robot
 reads ``z_i = 0``; a working robot reads ``z_i = 0`` with probability ``c a_i(X)``,
 ``c = 1 - p_fp``, ``a_i(X) = prod_j (1 - mu_ij)^{x_j}`` (eq. 3), independently given ``X``.

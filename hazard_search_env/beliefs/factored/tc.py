@@ -1,7 +1,8 @@
 """Total correlation ``TC[Z | X]`` of a clique's readings for a factored belief (shared hazards).
 
 Pure math on arrays (numpy only).  The model and notation are those of
-:mod:`~hazard_search_env.beliefs.factored.information` (eqs. 2, 3, 6 of Dames et al., CDC 2012): targets
+:mod:`~hazard_search_env.beliefs.factored.information` (eqs. 2, 3, 6 of Dames et al., CDC 2012):
+targets
 ``x_j ~ Bern(p_j)``, hazards ``h_k ~ Bern(r_k)``, robot ``i`` works with probability
 ``w_i(H) = (1 - p_f) prod_k (1 - alpha_ik)^{h_k}`` and a working robot reads ``z_i = 0`` with
 probability ``c a_i``, ``c = 1 - p_fp``, ``a_i = prod_j (1 - mu_ij)^{x_j}``.  This module computes

@@ -1,6 +1,7 @@
 """A rigorous, cheap upper bound on the shared-hazard term ``TC[Z_G | X]`` of a factored belief.
 
-Pure math on arrays (numpy only).  Model and notation of :mod:`~hazard_search_env.beliefs.factored.tc`
+Pure math on arrays (numpy only).  Model and notation of
+:mod:`~hazard_search_env.beliefs.factored.tc`
 (eqs. 2, 3, 6 of Dames et al., CDC 2012): robot ``i`` of a shared-hazard component ``G`` works
 (``W_i = 1``) with the joint law ``pi(W)`` of the working set (from the ``m_U``), marginals
 ``m_i``; given the targets a working robot reads ``z_i = 1`` with probability
