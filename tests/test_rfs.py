@@ -788,13 +788,13 @@ def test_projection_row_maps_live_on_the_enumeration():
     (field,) = [f for f in dataclasses.fields(fresh) if f.name == "projections"]
     assert not field.compare and not field.repr  # the cache is not part of the value
     budget = 2 * idx.nbytes
-    set_enum_budget = set_enum._PROJECTIONS_MAX_BYTES
+    set_enum_budget = set_enum.PROJECTIONS_MAX_BYTES
     try:
-        set_enum._PROJECTIONS_MAX_BYTES = budget
+        set_enum.PROJECTIONS_MAX_BYTES = budget
         footprints = [np.array(c) for c in ([0, 1], [2, 3], [4, 5], [6, 7])]
         maps = [fresh.projection(c)[0] for c in footprints]
         assert list(fresh.projections) == [c.tobytes() for c in footprints[-2:]]
         for c, m_ in zip(footprints, maps, strict=True):
             np.testing.assert_array_equal(fresh.projection(c)[0], m_)
     finally:
-        set_enum._PROJECTIONS_MAX_BYTES = set_enum_budget
+        set_enum.PROJECTIONS_MAX_BYTES = set_enum_budget

@@ -9,3 +9,6 @@ that both kinds' information gradients follow.
 May import: ``core`` and itself; never ``env``, ``scenarios``, ``vector``, ``agents`` or
 ``baselines``.
 """
+
+from hazard_search_env.beliefs.exact import kind as _exact_kind  # noqa: F401  (registers)
+from hazard_search_env.beliefs.factored import kind as _factored_kind  # noqa: F401  (registers)

@@ -16,18 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from hazard_search_env.core import limits
+from hazard_search_env.core import kinds, limits
 from hazard_search_env.core.likelihood import BinaryModel
 from hazard_search_env.core.models import TruncatedGaussian
 
-__all__ = ["HazardSearchConfig", "REFINE_RULES", "REWARD_MODES", "APPROXIMATIONS", "BELIEFS",
+__all__ = ["HazardSearchConfig", "REFINE_RULES", "REWARD_MODES", "APPROXIMATIONS",
            "START_LAYOUTS"]
 
 REFINE_RULES = ("paper", "conserving")
 REWARD_MODES = ("mi", "entropy")
 APPROXIMATIONS = ("full", "sn", "pw", "fi", "ff")
 PRIORS = ("cardinality", "sets")
-BELIEFS = ("exact", "factored")
 START_LAYOUTS = ("arc", "lattice")
 
 
@@ -45,7 +44,7 @@ def _number(name, value, integer=False):
     return int(value) if isinstance(value, (int, np.integer)) else float(value)
 
 
-def _check_range(name, value, low=None, high=None, low_open=False, high_open=False, integer=False):
+def check_range(name, value, low=None, high=None, low_open=False, high_open=False, integer=False):
     """Check ``value`` and return it as a Python number (numpy scalars are accepted)."""
     value = _number(name, value, integer)
     if not math.isfinite(value):
@@ -194,19 +193,18 @@ class HazardSearchConfig:
     memory_budget: float = limits.DEFAULT_MEMORY_BUDGET
 
     def __post_init__(self) -> None:
-        if self.belief not in BELIEFS:
-            raise ValueError(f"belief must be one of {BELIEFS}, got {self.belief!r}")
+        kind = kinds.get(self.belief)
         if self.start_layout not in START_LAYOUTS:
             raise ValueError(f"start_layout must be one of {START_LAYOUTS}, got "
                              f"{self.start_layout!r}")
-        lim = limits.field_limits(self.belief)
+        lim = kind.field_limits
         low_len = limits.MIN_LENGTHS
 
         def set_(name, value):
             object.__setattr__(self, name, value)
 
         def r(name, low=None, high=None, low_open=False, high_open=False, integer=False):
-            set_(name, _check_range(name, getattr(self, name), low, high, low_open, high_open,
+            set_(name, check_range(name, getattr(self, name), low, high, low_open, high_open,
                                     integer))
 
         def length(name, low=0.0, low_open=True):
@@ -219,10 +217,11 @@ class HazardSearchConfig:
             if not isinstance(v, (bool, np.bool_)):
                 raise ValueError(f"{name} must be a bool, got {v!r}")
             set_(name, bool(v))
-        if self.batch_invariant and self.belief != "exact":
-            raise ValueError("batch_invariant=True applies to belief='exact' only (the factored "
-                             f"belief's event projection depends on its batches), got "
-                             f"belief={self.belief!r}")
+        if self.batch_invariant and not kind.batch_invariant:
+            raise ValueError(f"batch_invariant=True is not supported by belief={self.belief!r} "
+                             f"(supported by: "
+                             f"{[k for k in kinds.names() if kinds.get(k).batch_invariant]}; "
+                             f"the factored belief's event projection depends on its batches)")
         set_("base_station", _pair("base_station", self.base_station, float))
         set_("root_cells", _pair("root_cells", self.root_cells, int))
         set_("hazard_cells", _pair("hazard_cells", self.hazard_cells, int))
@@ -260,18 +259,11 @@ class HazardSearchConfig:
             raise ValueError(f"prior must be one of {PRIORS}, got {self.prior!r}")
         for name in ("root_cells", "hazard_cells"):
             nx, ny = getattr(self, name)
-            _check_range(f"{name}[0]", nx, 1, lim[name], integer=True)
-            _check_range(f"{name}[1]", ny, 1, lim[name], integer=True)
-        if self.belief == "exact":
-            r("min_leaf_size", low_len["min_leaf_size"], min(self.root_cell_size))
-        else:  # the quadtree is not used: the target grid's side, at most the world's
-            r("min_leaf_size", low_len["min_leaf_size"], min(self.width, self.height))
-            for axis, cells in zip("xy", self.target_grid_shape, strict=True):
-                if cells > lim["target_grid"]:
-                    raise ValueError(
-                        f"min_leaf_size={self.min_leaf_size} gives {cells} target cells along "
-                        f"{axis}; at most {lim['target_grid']} are allowed (min_leaf_size >= "
-                        f"{max(self.width, self.height) / lim['target_grid']:g} here)")
+            check_range(f"{name}[0]", nx, 1, lim[name], integer=True)
+            check_range(f"{name}[1]", ny, 1, lim[name], integer=True)
+        r("min_leaf_size", low_len["min_leaf_size"])
+        if kind.check_config is not None:
+            kind.check_config(self, lim)
         n_root = self.root_cells[0] * self.root_cells[1]
         r("max_leaves", max(n_root, 1), lim["max_leaves"], integer=True)
         r("tau_o", 0, 1, low_open=True, high_open=True)
@@ -401,3 +393,13 @@ def _pair(name: str, value, kind) -> tuple:
                 or not math.isfinite(v)):
             raise ValueError(f"{name} must hold finite numbers, got {value!r}")
     return (float(a), float(b))
+
+
+def __getattr__(name: str):
+    if name == "BELIEFS":  # the tuple the belief-kind registry replaced
+        import warnings
+
+        warnings.warn("config.BELIEFS is deprecated: use hazard_search_env.core.kinds.names()",
+                      DeprecationWarning, stacklevel=2)
+        return kinds.names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -21,7 +21,14 @@ import numpy as np
 
 from hazard_search_env.core.models import TruncatedGaussian, lattice_samples
 
-__all__ = ["RegularGrid", "LocalRows"]
+__all__ = ["RegularGrid", "LocalRows", "window_shape"]
+
+
+def window_shape(cell_size: tuple[float, float], radius: float) -> tuple[int, int]:
+    """``(wx, wy)``: the fixed block of cells of sides ``cell_size`` that holds every point
+    within ``radius`` of any centre, ``floor(2 R / s) + 2`` cells along each axis."""
+    sx, sy = cell_size
+    return math.floor(2 * radius / sx) + 2, math.floor(2 * radius / sy) + 2
 
 
 @dataclass(frozen=True)
@@ -145,8 +152,7 @@ class RegularGrid:
     def _window_shape(self, radius: float) -> tuple[int, int]:
         w = self._windows.get(radius)
         if w is None:
-            sx, sy = self.cell_size
-            w = (math.floor(2 * radius / sx) + 2, math.floor(2 * radius / sy) + 2)
+            w = window_shape(self.cell_size, radius)
             self._windows[radius] = w
         return w
 

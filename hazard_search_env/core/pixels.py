@@ -13,7 +13,17 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["PixelGrid", "Spreader", "pixel_bounds", "spread_over_pixels"]
+__all__ = ["GLOBAL_SHAPE", "PixelGrid", "Spreader", "ego_pixels", "pixel_bounds",
+           "spread_over_pixels"]
+
+#: Coarse global pixels of every observation, whatever the world and the grids (8 x 8: the
+#: paper scenario's hazard grid), so one trained policy runs in every scenario.
+GLOBAL_SHAPE = (8, 8)
+
+
+def ego_pixels(sensor_radius: float, resolution: float = 1.0) -> int:
+    """Pixels along each side of the egocentric rasters over ``+-R``."""
+    return int(np.ceil(2 * sensor_radius / resolution - 1e-9))
 
 
 @dataclass(frozen=True)

@@ -79,7 +79,7 @@ def size_offsets(n_cells: int, max_size: int) -> np.ndarray:
 # Row maps of an enumeration's projections (eq. 13) are kept on the enumeration, first in,
 # first out, bounded in bytes per enumeration.  A robot's footprint changes only when it crosses
 # a cell boundary, so the same few maps serve many steps.
-_PROJECTIONS_MAX_BYTES = 64 * 2**20
+PROJECTIONS_MAX_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True)
@@ -150,7 +150,7 @@ class _Enumeration:
         hit = (idx, f_m, f_k)
         self.projections[key] = hit
         total = sum(v[0].nbytes for v in self.projections.values())
-        while total > _PROJECTIONS_MAX_BYTES and len(self.projections) > 1:
+        while total > PROJECTIONS_MAX_BYTES and len(self.projections) > 1:
             _, old = self.projections.popitem(last=False)
             total -= old[0].nbytes
         return hit
@@ -175,7 +175,7 @@ class _Enumeration:
 # distribution's ``sets`` stays the cached array after an LRU eviction, which keeps the
 # by-value canonical test of :func:`_canonical_entry` at its free identity shortcut).
 _CACHE: OrderedDict = OrderedDict()
-_CACHE_MAX_BYTES = 256 * 2**20
+CACHE_MAX_BYTES = 256 * 2**20
 _ALIVE_BY_KEY: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
@@ -222,7 +222,7 @@ def _remember(entry: _Enumeration) -> None:
     _CACHE[(entry.m, entry.k)] = entry
     _CACHE.move_to_end((entry.m, entry.k))
     total = sum(e.nbytes for e in _CACHE.values())
-    while total > _CACHE_MAX_BYTES and len(_CACHE) > 1:
+    while total > CACHE_MAX_BYTES and len(_CACHE) > 1:
         _, old = _CACHE.popitem(last=False)
         total -= old.nbytes
 

@@ -13,7 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from hazard_search_env.core.config import HazardSearchConfig
-from hazard_search_env.core.pixels import PixelGrid, Spreader, pixel_bounds, spread_over_pixels
+from hazard_search_env.core.pixels import (
+    GLOBAL_SHAPE,
+    PixelGrid,
+    Spreader,
+    ego_pixels,
+    pixel_bounds,
+    spread_over_pixels,
+)
 
 __all__ = [
     "GLOBAL_SHAPE", "Channel", "ObservationLayout", "PixelGrid", "Spreader", "spread_over_pixels",
@@ -21,9 +28,6 @@ __all__ = [
 ]
 
 
-#: Coarse global pixels of every observation, whatever the world and the grids (8 x 8: the
-#: paper scenario's hazard grid), so one trained policy runs in every scenario.
-GLOBAL_SHAPE = (8, 8)
 
 
 @dataclass(frozen=True)
@@ -69,7 +73,7 @@ class ObservationLayout:
 
     def __init__(self, config: HazardSearchConfig, resolution: float = 1.0) -> None:
         self.resolution = float(resolution)
-        self.ego_pixels = int(np.ceil(2 * config.sensor_radius / self.resolution - 1e-9))
+        self.ego_pixels = ego_pixels(config.sensor_radius, self.resolution)
         self.ego_extent = self.ego_pixels * self.resolution / 2.0
         self.global_shape = GLOBAL_SHAPE
         p = (self.ego_pixels, self.ego_pixels)

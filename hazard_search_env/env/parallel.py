@@ -10,9 +10,8 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from hazard_search_env.beliefs.exact.belief import ExactBelief, ModelMemo
-from hazard_search_env.beliefs.factored.belief import FactoredBelief, RowMemo, reading_informations
 from hazard_search_env.beliefs.protocol import Belief, IncorporateResult
+from hazard_search_env.core import kinds
 from hazard_search_env.core.comms import Communication, disk_adjacency, disk_neighbors
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.metrics import ospa_and_gospa
@@ -82,8 +81,9 @@ class HazardSearchParallelEnv(ParallelEnv):
 
     ## Beliefs and views
     ``env.beliefs[i]`` (also ``env.estimators[i]``) is robot ``i``'s belief, a
-    :class:`~.belief.Belief` (today the exact :class:`~.estimator.ExactBelief`: ``tree``,
-    ``targets``, ``hazard_grid``, ``hazards``, ``log``); ``env.base_belief`` (also
+    :class:`~hazard_search_env.beliefs.protocol.Belief` of the config's kind
+    (``config.belief``: the exact ``ExactBelief``, which also exposes ``tree``, ``targets``,
+    ``hazard_grid``, ``hazards``, or the ``FactoredBelief``); ``env.base_belief`` (also
     ``env.base_estimator``) the base station's; with ``shared_belief=True`` all of them are one
     team belief.  Treat them as read-only.  Policies get ``env.view(agent)``, a read-only
     :class:`~.views.RobotView` of what that robot knows, never the env.
@@ -129,6 +129,7 @@ class HazardSearchParallelEnv(ParallelEnv):
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
             )
         self.config = config
+        self._kind = kinds.get(config.belief)
         self.render_mode = render_mode
         self.possible_agents = list(config.agents)
         self.agents: list[str] = []
@@ -164,18 +165,16 @@ class HazardSearchParallelEnv(ParallelEnv):
         """The base station's belief (the same object as :attr:`base_estimator`)."""
         return self.base_estimator
 
-    def _new_belief(self, memo: ModelMemo | RowMemo) -> Belief:
-        if self.config.belief == "factored":
-            return FactoredBelief(self.config, memo)
-        return ExactBelief(self.config, memo)
+    def _new_belief(self, memo) -> Belief:
+        return self._kind.new_belief(self.config, memo)
 
     def new_belief(self) -> Belief:
         """A fresh prior belief of this config's kind with its own memo (for evaluation-only
         beliefs such as the harness's team belief; the env's own beliefs share one memo)."""
         return self._new_belief(self._new_memo())
 
-    def _new_memo(self) -> ModelMemo | RowMemo:
-        return RowMemo() if self.config.belief == "factored" else ModelMemo()
+    def _new_memo(self):
+        return self._kind.new_memo()
 
     # ---- spaces ----------------------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
@@ -316,9 +315,7 @@ class HazardSearchParallelEnv(ParallelEnv):
         when the reward does not use them."""
         if self.config.reward_mode != "mi":
             return np.zeros(self.config.n_robots)
-        if self.config.belief == "factored":  # one vectorized call for the whole team
-            return reading_informations(self.estimators, q)
-        return np.array([e.information(q[i]) for i, e in enumerate(self.estimators)])
+        return self._kind.team_informations(self.estimators, q)
 
     def _communicate(self, q: np.ndarray, meas: list[Measurement], failed: np.ndarray
                      ) -> list[list[Measurement]]:
@@ -377,11 +374,12 @@ class HazardSearchParallelEnv(ParallelEnv):
         """Ask one belief per distinct set of cells (``cells_key``) for this step's ``mu`` and
         ``alpha`` rows at once.
 
-        The env's beliefs share one :class:`ModelMemo`, so the rows are computed in one call
+        The env's beliefs share one memo (the exact ``ModelMemo``), so the rows are computed in one
+        call
         per distinct grid; the rewards and updates that follow look them up instead of
         computing them one robot at a time.
         """
-        if self.config.belief != "exact":  # the factored beliefs' rows are local and memoized
+        if not self._kind.prefetch_rows:  # e.g. the factored beliefs' rows are local, memoized
             return
         self.base_estimator.alpha(q)  # the hazard grid is the same for every belief
         seen = set()
