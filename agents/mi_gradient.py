@@ -72,6 +72,7 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from hazard_search_env.beliefs.approximations import cap_nearest
 from hazard_search_env.beliefs.exact import information
 from hazard_search_env.core.comms import disk_adjacency
 from hazard_search_env.core.config import HazardSearchConfig
@@ -259,12 +260,8 @@ class MIGradientPolicy:
         (the robot, then the others by index).
         """
         q = view.team_positions  # the robot, then the robots it knows of, by index
-        cap = self.max_clique_robots
-        if cap is None or len(q) <= cap:
-            return q
-        d2 = ((q[1:] - q[0]) ** 2).sum(axis=1)
-        keep = np.argsort(d2, kind="stable")[:cap - 1]  # stable: ties by index
-        return np.vstack([q[:1], q[1:][keep]])
+        keep = cap_nearest(q, np.arange(len(q)), 0, self.max_clique_robots)
+        return q if len(keep) == len(q) else q[keep]
 
     def gradient(self, view: RobotView) -> tuple[np.ndarray, float]:
         """The robot's MI gradient ``(2,)`` and the information ``I[X; z_i]`` at its position,

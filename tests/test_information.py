@@ -664,7 +664,7 @@ def test_bad_scalars_methods_and_graphs():
         info.mutual_information_and_gradient(**kw, p_fp=1.2, p_f=P_F)
     with pytest.raises(ValueError, match="p_f"):
         info.mutual_information_and_gradient(**kw, p_fp=P_FP, p_f=float("nan"))
-    with pytest.raises(ValueError, match="method"):
+    with pytest.raises(ValueError, match="approximation"):
         info.approximate_gradient("xx", 0, *kw.values(), p_fp=P_FP, p_f=P_F)
     with pytest.raises(ValueError, match="robot index"):
         info.approximate_gradient("ff", 2, *kw.values(), p_fp=P_FP, p_f=P_F)

@@ -66,7 +66,7 @@ class Belief(Protocol):
         the cell-average rows ``mu`` (eq. 8) and ``alpha`` (eq. 7) with their gradients.
     Information
         :meth:`information` of one robot's reading (eqs. 6, 15) and the clique MI gradient of
-        :meth:`information_gradient` (eqs. 16-22) for an approximation method and an adjacency.
+        :meth:`information_gradient` (eqs. 16-22) for an approximation and an adjacency.
     State
         :meth:`copy` (and pickling), :attr:`version`.
     """
@@ -168,8 +168,10 @@ class Belief(Protocol):
         """``I[X; z]`` of one robot's reading at ``q (2,)``, failure marginalized (eq. 6)."""
         ...
 
-    def information_gradient(self, q, method: str, adjacency=None) -> tuple[np.ndarray, float]:
-        """Robot 0's MI gradient ``(2,)`` under ``method`` for the robots at ``q (n, 2)`` (row 0
+    def information_gradient(self, q, approximation: str, adjacency=None
+                             ) -> tuple[np.ndarray, float]:
+        """Robot 0's MI gradient ``(2,)`` under ``approximation`` (Sec. VI, the rules of
+        :mod:`~hazard_search_env.beliefs.approximations`) for the robots at ``q (n, 2)`` (row 0
         the robot itself) with communication ``adjacency (n, n)``, and ``I[X; z_0]`` there."""
         ...
 

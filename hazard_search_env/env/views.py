@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hazard_search_env.beliefs.approximations import renamed_method
 from hazard_search_env.beliefs.protocol import Belief
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.pixels import PixelGrid
@@ -103,8 +104,10 @@ class ReadOnlyBelief:
     def information(self, q) -> float:
         return self._belief.information(q)
 
-    def information_gradient(self, q, method: str, adjacency=None) -> tuple[np.ndarray, float]:
-        return self._belief.information_gradient(q, method, adjacency)
+    def information_gradient(self, q, approximation: str | None = None, adjacency=None, *,
+                             method=None) -> tuple[np.ndarray, float]:
+        approximation = renamed_method(approximation, method, "information_gradient")
+        return self._belief.information_gradient(q, approximation, adjacency)
 
 
 @dataclass(frozen=True, eq=False)

@@ -23,6 +23,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from hazard_search_env.beliefs.approximations import check_approximation, renamed_method
 from hazard_search_env.beliefs.exact import information, rfs
 from hazard_search_env.beliefs.exact.exact_sums import EpochPosterior
 from hazard_search_env.beliefs.exact.quadtree import Quadtree, cells_to_refine
@@ -288,21 +289,26 @@ class ExactBelief:
         return information.reading_information(self._targets, self._hazards, self.mu(q)[0],
                                                self.alpha(q)[0], self._detection, self._failure)
 
-    def information_gradient(self, q, method: str, adjacency=None) -> tuple[np.ndarray, float]:
+    def information_gradient(self, q, approximation: str | None = None, adjacency=None, *,
+                             method=None) -> tuple[np.ndarray, float]:
         """Robot 0's MI gradient under ``method`` and ``I[X; z_0]`` at ``q[0]``.
 
         ``q (n, 2)`` holds the robot (row 0) and the robots it knows of, ``adjacency (n, n)``
-        their communication graph (``None``: unlimited).  The gradient is
+        their communication graph (``None``: unlimited); ``approximation`` one of Sec. VI's
+        (:mod:`~hazard_search_env.beliefs.approximations`; ``method`` is its deprecated name).
+        The gradient is
         :func:`information.approximate_gradient` (eqs. 16-22, Alg. 2 for ``"ff"``) on the
         analytic model gradients; the information is :func:`information.single_robot_information`
         on the same rows (equal to :meth:`information` up to rounding).
         """
+        approximation = check_approximation(renamed_method(
+            approximation, method, "ExactBelief.information_gradient"))
         c = self.config
         mu, dmu = self.mu_and_gradient(q)
         alpha, dalpha = self.alpha_and_gradient(q)
         t, h = self._targets, self._hazards
         args = (t.sets, t.probs, h.sets, h.probs)
-        g = information.approximate_gradient(method, 0, *args, mu, alpha, dmu, dalpha,
+        g = information.approximate_gradient(approximation, 0, *args, mu, alpha, dmu, dalpha,
                                              adjacency=adjacency, p_fp=c.p_fp, p_f=c.p_f)
         here = information.single_robot_information(*args, mu[0], alpha[0], p_fp=c.p_fp,
                                                     p_f=c.p_f)

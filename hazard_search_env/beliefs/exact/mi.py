@@ -124,10 +124,12 @@ class _Problem:
         return self.mu.shape[0]
 
 
-def _check_inputs(
+def check_clique_inputs(
     target_sets, target_probs, hazard_sets, hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f
 ):
-    """Validate the array API's arguments; return checked arrays (gradients may be ``None``)."""
+    """Validate the array API's arguments (``target_sets, target_probs, hazard_sets,
+    hazard_probs, mu, alpha, dmu, dalpha, p_fp, p_f``); return them checked (gradients may be
+    ``None``)."""
     mu = as_float_array("mu", mu, ndim=2)
     alpha = as_float_array("alpha", alpha, ndim=2)
     check_probability_array("mu", mu)
@@ -420,8 +422,43 @@ def _leave_one_out_scatter(fac: np.ndarray, sets: np.ndarray, coef: np.ndarray, 
 def _run(objective: str, *raw) -> tuple[float, np.ndarray | None]:
     """Validate, project and evaluate ``objective`` ("mi" or "tc"); the gradient is computed
     when ``dmu`` and ``dalpha`` (``raw[6:8]``) are given."""
-    args = _check_inputs(*raw)
+    args = check_clique_inputs(*raw)
     return _evaluate(_build(*args), objective, want_grad=raw[6] is not None)
+
+
+class CliqueProblem:
+    """One set of robots' inputs, validated and projected once onto their union footprint:
+    the exact belief's :class:`~hazard_search_env.beliefs.approximations.CliqueTerms`.
+
+    Built from the array API's arguments (see :func:`mutual_information_and_gradient`); its
+    sub-problems re-project onto the smaller footprints (Theorem 1, eq. 13), so a clique's,
+    a robot's and a pair's terms come from the one projection.
+    """
+
+    def __init__(self, checked: tuple, robots=None) -> None:
+        """``checked``: the output of :func:`check_clique_inputs`; ``robots``: the rows to keep
+        (default all)."""
+        if robots is not None:
+            checked = (*checked[:4], *(None if a is None else a[robots] for a in checked[4:8]),
+                       *checked[8:])
+        self._prob = _build(*checked)
+
+    @property
+    def n(self) -> int:
+        """The robots of the problem."""
+        return self._prob.n
+
+    def clique_gradient(self, k: int) -> np.ndarray:
+        """``d/dq_k I[V_C; Z_C]`` over all the problem's robots (eqs. 16, 18-22)."""
+        return _evaluate(self._prob, "mi", want_grad=True)[1][k]
+
+    def own_gradient(self, k: int) -> np.ndarray:
+        """``d/dq_k I[X; z_k]``, robot ``k`` alone, re-projected onto its footprint."""
+        return _evaluate(_subproblem(self._prob, [k]), "mi", want_grad=True)[1][0]
+
+    def pair_gradient(self, k: int, j: int) -> np.ndarray:
+        """``d/dq_k I[z_k; z_j]``: the total correlation of the pair's readings."""
+        return _evaluate(_subproblem(self._prob, [k, j]), "tc", want_grad=True)[1][0]
 
 
 def mutual_information(
@@ -544,7 +581,7 @@ def single_robot_information(
     if check:
         mu_i = as_float_array("mu_i", mu_i, ndim=1)
         alpha_i = as_float_array("alpha_i", alpha_i, ndim=1)
-        ts, phi, hs, psi, mu, alpha, _, _, p_fp, p_f = _check_inputs(
+        ts, phi, hs, psi, mu, alpha, _, _, p_fp, p_f = check_clique_inputs(
             target_sets, target_probs, hazard_sets, hazard_probs, mu_i[None], alpha_i[None],
             None, None, p_fp, p_f)
         mu_i, alpha_i = mu[0], alpha[0]

@@ -61,8 +61,15 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from hazard_search_env.beliefs.exact.cliques import method_robots
+from hazard_search_env.beliefs.approximations import (
+    approximation_robots,
+    cap_nearest,
+    check_approximation,
+    combine,
+    renamed_method,
+)
 from hazard_search_env.beliefs.factored import information as factored_mi
+from hazard_search_env.beliefs.factored.terms import FactoredTerms
 from hazard_search_env.beliefs.protocol import IncorporateResult
 from hazard_search_env.core._stamps import new_stamp
 from hazard_search_env.core._validation import as_float_array
@@ -365,48 +372,37 @@ class FactoredBelief:
         return float(reading_informations([self], np.asarray(q, dtype=np.float64)
                                           .reshape(1, 2))[0])
 
-    def information_gradient(self, q, method: str, adjacency=None) -> tuple[np.ndarray, float]:
-        """Robot 0's MI gradient under ``method`` and ``I[X; z_0]`` (see
-        :func:`~hazard_search_env.cliques.approximate_gradient` for the methods).
+    def information_gradient(self, q, approximation: str | None = None, adjacency=None, *,
+                             max_clique_robots: int | None = MAX_CLIQUE, method=None
+                             ) -> tuple[np.ndarray, float]:
+        """Robot 0's MI gradient under ``approximation`` and ``I[X; z_0]`` (the rules of
+        :mod:`~hazard_search_env.beliefs.approximations`; ``method`` is its deprecated name).
 
-        The clique's ``I[X; Z_C]`` comes from :mod:`.factored_mi`: exact (to about 1e-10) when
+        The clique's ``I[X; Z_C]`` comes from :mod:`.information`: exact (to about 1e-10) when
         every group of robots linked by shared hazard cells has at most
-        :data:`.factored_mi.TC_MAX_ROBOTS` (2) members (the shared hazard's correlation
-        ``TC[Z | X]`` by :mod:`.factored_tc`); a larger group's ``TC >= 0`` is omitted and the
-        gradient is that of a lower bound of ``I`` (see
-        :func:`.factored_mi.hazard_correlation_bound`).  ``"sn"`` and ``"pw"`` are exact.
-        A clique of more than :data:`MAX_CLIQUE` robots (6; ``H[Z]`` costs ``4^n``) keeps
-        robot 0 and its nearest members (ties by index), a deviation from Alg. 2 that never
-        happens with the paper's 4 robots.
+        :data:`.information.TC_MAX_ROBOTS` (2) members (the shared hazard's correlation
+        ``TC[Z | X]`` by :mod:`.tc`); a larger group's ``TC >= 0`` is omitted and the gradient
+        is that of a lower bound of ``I`` (see :mod:`.tc_bound`).  ``"sn"`` and ``"pw"`` are
+        exact.  A clique of more than ``max_clique_robots`` robots (default
+        :data:`MAX_CLIQUE` = 6; ``H[Z]`` costs ``4^n``) keeps robot 0 and its nearest members
+        (:func:`~hazard_search_env.beliefs.approximations.cap_nearest`), a deviation from
+        Alg. 2 that never happens with the paper's 4 robots.
         """
+        approximation = check_approximation(renamed_method(
+            approximation, method, "FactoredBelief.information_gradient"))
         c = self.config
         q = _points(q)
         t_rows = self.target_rows(q, gradient=True)
         h_rows = self.hazard_rows(q, gradient=True)
         tc, mu, dmu = _union(t_rows)
         hc, al, dal = _union(h_rows)
-        robots = method_robots(method, 0, mu > 0.0, adjacency)
-        if method != "pw" and len(robots) > MAX_CLIQUE:  # robot 0 and its nearest, by index
-            d = np.linalg.norm(q[robots] - q[0], axis=1)
-            robots = np.sort(robots[np.lexsort((robots, d))[:MAX_CLIQUE]])
-        p = self._p[tc]
-        r = self._r[hc]
-        kw = {"p_fp": c.p_fp, "p_f": c.p_f}
-        if method not in ("sn", "pw") and len(robots) > 1:  # the clique's gradient only
-            here = factored_mi.reading_information(p[None], r[None], mu[:1], al[:1], **kw)
-            _, g = factored_mi.clique_information_and_gradient(
-                p, r, mu[robots], al[robots], dmu[robots], dal[robots], **kw)
-            return g[0], float(here[0])
-        here, g_here = factored_mi.reading_information_and_gradient(
-            p[None], r[None], mu[:1], al[:1], dmu[:1], dal[:1], **kw)
-        g = g_here[0].copy()
-        if method == "pw":  # sn, or a clique of one, is the robot's own term
-            for j in robots[1:]:
-                sel = [0, int(j)]
-                _, gj = factored_mi.pair_correlation_and_gradient(
-                    p, r, mu[sel], al[sel], dmu[sel], dal[sel], **kw)
-                g -= gj[0]
-        return g, float(here[0])
+        robots = approximation_robots(approximation, 0, mu > 0.0, adjacency)
+        if approximation != "pw":
+            robots = np.sort(cap_nearest(q, robots, 0, max_clique_robots))
+        terms = FactoredTerms(self._p[tc], self._r[hc], mu, al, dmu, dal, robots,
+                              p_fp=c.p_fp, p_f=c.p_f)
+        g = combine(approximation, robots, 0, terms)
+        return g, terms.here(0)
 
     # ---- state ----------------------------------------------------------------------------
     def copy(self) -> FactoredBelief:
