@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from hazard_search_env.beliefs.exact import mi
 from hazard_search_env.beliefs.factored import information as fm
+from hazard_search_env.beliefs.factored import subsets
 from hazard_search_env.beliefs.factored import tc as ft
 from hazard_search_env.beliefs.factored import tc_bound as tb
 
@@ -209,10 +210,8 @@ def test_shared_hazards_bracket(n):
 # ---- shared hazards: TC[Z | X] (factored_tc) against enumeration ---------------------------
 
 
-@pytest.fixture
-def tc_up_to_3(monkeypatch):
-    """Let clique_information compute TC for components of up to 3 robots."""
-    monkeypatch.setattr(fm, "TC_MAX_ROBOTS", 3)
+#: Let clique_information compute TC for components of up to 3 robots.
+TC3 = {"tc_max_robots": 3}
 
 
 def _shared_cases():
@@ -224,13 +223,14 @@ def _shared_cases():
 
 
 @pytest.mark.parametrize(("n", "m", "k", "seed"), _shared_cases())
-def test_shared_hazard_information_matches_brute_force(tc_up_to_3, n, m, k, seed):
+def test_shared_hazard_information_matches_brute_force(n, m, k, seed):
     rng = np.random.default_rng(500 + seed)
     p, r, mu, alpha, dmu, dalpha = _problem(rng, n, m, k, shared=True)
     assert len([g for g in ft.shared_hazard_components(alpha) if g.size > 1]) == 1
     v_ref, g_ref = brute(p, r, mu, alpha, dmu, dalpha)
-    got = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
-    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    got = fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF, **TC3)
+    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF,
+                                              **TC3)
     assert v == pytest.approx(got, rel=1e-13)
     assert abs(got - v_ref) <= 1e-6 * v_ref  # measured: <= 5e-10
     assert np.max(np.abs(g - g_ref)) <= 1e-6 * np.max(np.abs(g_ref))  # measured: <= 6e-8
@@ -246,8 +246,8 @@ def test_component_tc_matches_enumeration_of_targets(n, m, k, seed):
     rng = np.random.default_rng(500 + seed)
     p, r, mu, alpha, _, _ = _problem(rng, n, m, k, shared=True)
     c = 1.0 - PFP
-    m_u, _ = ft._work_moments(r, alpha, PF, False)
-    pw = ft._moebius(n) @ m_u
+    m_u, _ = subsets.work_moments(r, alpha, PF, False)
+    pw = subsets.moebius(n) @ m_u
     bits = ((np.arange(1 << m)[:, None] >> np.arange(m)[None, :]) & 1).astype(float)
     prob = np.prod(np.where(bits > 0, p, 1.0 - p), axis=1)
     a = np.exp(bits @ np.log1p(-np.minimum(mu, 1 - 1e-16)).T)  # (2^M, n)
@@ -270,7 +270,7 @@ def test_shared_pair_matches_brute_force_property(seed, m, k, hard):
     assert abs(got - ref) <= 1e-6 * ref + 1e-12
 
 
-def test_shared_hazard_gradient_matches_finite_differences(tc_up_to_3):
+def test_shared_hazard_gradient_matches_finite_differences():
     rng = np.random.default_rng(21)
     for n, m, k in ((2, 40, 6), (3, 12, 3)):
         p, r, mu, alpha, dmu, dalpha = _problem(rng, n, m, k, shared=True)
@@ -279,7 +279,7 @@ def test_shared_hazard_gradient_matches_finite_differences(tc_up_to_3):
         dmu = rng.normal(size=dmu.shape)
         dalpha = rng.normal(size=dalpha.shape)
         _, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP,
-                                                  p_f=PF)
+                                                  p_f=PF, **TC3)
         eps = 1e-5  # at 1e-6 the rounding of the values (about 1e-14) shows
         for i in range(n):
             for d in range(2):
@@ -288,8 +288,9 @@ def test_shared_hazard_gradient_matches_finite_differences(tc_up_to_3):
                 mm[i] -= eps * dmu[i, :, d]
                 ap[i] += eps * dalpha[i, :, d]
                 am[i] -= eps * dalpha[i, :, d]
-                fd = (fm.clique_information(p, r, mp, ap, p_fp=PFP, p_f=PF)
-                      - fm.clique_information(p, r, mm, am, p_fp=PFP, p_f=PF)) / (2 * eps)
+                fd = (fm.clique_information(p, r, mp, ap, p_fp=PFP, p_f=PF, **TC3)
+                      - fm.clique_information(p, r, mm, am, p_fp=PFP, p_f=PF, **TC3)
+                      ) / (2 * eps)
                 assert abs(fd - g[i, d]) <= 1e-6 * max(np.abs(g).max(), 1e-3)
 
 
@@ -314,13 +315,14 @@ def test_total_correlation_decomposes_over_components():
     assert np.max(np.abs(g - g_ref)) <= 1e-6 * np.max(np.abs(g_ref))
 
 
-def test_shared_hazard_information_is_invariant_to_robot_order(tc_up_to_3):
+def test_shared_hazard_information_is_invariant_to_robot_order():
     rng = np.random.default_rng(41)
     p, r, mu, alpha, dmu, dalpha = _problem(rng, 3, 9, 3, shared=True)
-    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF)
+    v, g = fm.clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, p_fp=PFP, p_f=PF,
+                                              **TC3)
     for perm in ([2, 0, 1], [1, 0, 2]):
         vp, gp = fm.clique_information_and_gradient(p, r, mu[perm], alpha[perm], dmu[perm],
-                                                    dalpha[perm], p_fp=PFP, p_f=PF)
+                                                    dalpha[perm], p_fp=PFP, p_f=PF, **TC3)
         assert vp == pytest.approx(v, rel=1e-9)
         np.testing.assert_allclose(gp, g[perm], rtol=1e-6, atol=1e-9 * np.abs(g).max())
 
@@ -408,10 +410,10 @@ def test_chi_square_identity_matches_the_direct_sum():
     c = 1.0 - PFP
     for n in (2, 3, 4):
         _, r, _, alpha, _, _ = _problem(rng, n, 4, 3, shared=True)
-        m_u, _ = ft._work_moments(r, alpha, PF, False)
-        pw = ft._moebius(n) @ m_u
+        m_u, _ = subsets.work_moments(r, alpha, PF, False)
+        pw = subsets.moebius(n) @ m_u
         m1 = m_u[1 << np.arange(n)]
-        mem = ft._members(n)
+        mem = subsets.members(n)
         b = 1.0 - c * rng.uniform(0.0, 1.0, n)
         pz = np.array([sum(pw[w] * np.prod(np.where(mem[z] > 0, mem[w] * b, 1 - mem[w] * b))
                            for w in range(1 << n)) for z in range(1 << n)])
@@ -426,15 +428,15 @@ def test_chi_square_identity_matches_the_direct_sum():
 @pytest.mark.parametrize("n", [2, 3, 4])
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("hard", [True, False])
-def test_certificate_bounds_the_omitted_tc(monkeypatch, n, seed, hard):
+def test_certificate_bounds_the_omitted_tc(n, seed, hard):
     """With TC omitted (TC_MAX_ROBOTS = 1), L <= I <= L + B against enumeration; measured on
     these stress cases B / TC is 3 - 250 (the real paper-world states: README)."""
-    monkeypatch.setattr(fm, "TC_MAX_ROBOTS", 1)
     rng = np.random.default_rng(950 + 10 * n + seed)
     p, r, mu, alpha, _, _ = _problem(rng, n, 9, 3, shared=True, hard=hard)
     ref = brute(p, r, mu, alpha)
-    low, bound = fm.clique_information_with_bound(p, r, mu, alpha, p_fp=PFP, p_f=PF)
-    assert low == fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF)
+    low, bound = fm.clique_information_with_bound(p, r, mu, alpha, p_fp=PFP, p_f=PF,
+                                                  tc_max_robots=1)
+    assert low == fm.clique_information(p, r, mu, alpha, p_fp=PFP, p_f=PF, tc_max_robots=1)
     assert low <= ref + 1e-12
     assert ref <= low + bound + 1e-12
     assert bound > 0.0

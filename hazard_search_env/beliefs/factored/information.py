@@ -105,12 +105,24 @@ Gathering in Hazardous Environments", IEEE CDC 2012, eqs. (2), (3), (6), (15).
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from hazard_search_env.beliefs.factored import tc as factored_tc
 from hazard_search_env.beliefs.factored import tc_bound as factored_tc_bound
+from hazard_search_env.beliefs.factored.quadrature import AP_K as _AP_K
+from hazard_search_env.beliefs.factored.quadrature import AP_Y as _AP_Y
+from hazard_search_env.beliefs.factored.quadrature import AP_YW as _AP_YW
+from hazard_search_env.beliefs.factored.quadrature import INT_K as _INT_K
+from hazard_search_env.beliefs.factored.quadrature import MB_SIGMA as _MB_SIGMA
+from hazard_search_env.beliefs.factored.quadrature import ap_rule as _ap_rule
+from hazard_search_env.beliefs.factored.quadrature import mb_rule as _mb_rule
+from hazard_search_env.beliefs.factored.subsets import LOG_FLOOR as _LOG_FLOOR
+from hazard_search_env.beliefs.factored.subsets import (
+    loo_prod,
+    members,
+    subset_moments,
+    subset_tables,
+)
 from hazard_search_env.core._validation import as_float_array, check_probability_array, check_scalar
 
 __all__ = [
@@ -132,82 +144,11 @@ _MAX_ROBOTS = 6
 TC_MAX_ROBOTS = 2
 #: Largest component :func:`total_correlation` accepts.
 TC_LIMIT_ROBOTS = 3
-_LOG_FLOOR = -700.0  # log(1 - mu) at mu = 1: e^{-700 s} is 0 to double precision for Re s >= 1
 _Q0_FLOOR = 1e-13  # below this P(failure) the q0 -> 0 limit is used (error <= q0 (1 + |log q0|))
-
-# ---------------------------------------------------------------------------------------------
-# quadrature rules (fixed; see the module docstring for their error)
-# ---------------------------------------------------------------------------------------------
-
-_AP_K = 8  # Abel-Plana start: sum_{k=2}^{K-1} directly
-_AP_H = 0.4
-_AP_TAU_END = 8.5  # enough for c <= 0.99 (c^t below e^-45 at the last node)
-_AP_T_CAP = 1e16  # beyond, int g <= E[a^T] / T <= 1e-16 whatever c
-
-
-@functools.lru_cache(maxsize=16)
-def _ap_rule(c: float) -> tuple[np.ndarray, np.ndarray]:
-    """Real nodes ``t`` and trapezoid weights ``dt/dtau h`` of ``int_K^inf g(t) dt`` after
-    ``t = K + exp(tau - e^{-tau})``, ``tau`` from -3.5 in steps of 0.4 to 8.3, or further
-    until ``c^t <= e^{-40}`` (``t ~ 40 / p_fp``) or ``t >= 1e16``: the integrand decays only
-    like ``c^t / t^2``, so a small ``p_fp`` needs the longer range (``p_fp >= 0.01`` keeps the
-    fixed one).  Without it the rule lost up to 1.5e-4 nats at ``p_fp = 1e-6``."""
-    t_end = min(40.0 / max(-np.log(c), 1e-300), _AP_T_CAP)
-    tau = np.arange(-3.5, _AP_TAU_END, _AP_H)
-    if _AP_K + np.exp(tau[-1] - np.exp(-tau[-1])) < t_end:  # p_fp < 0.01: a longer range
-        tau = np.arange(-3.5, max(_AP_TAU_END, float(np.log(t_end)) + _AP_H), _AP_H)
-    e = np.exp(tau - np.exp(-tau))
-    return _AP_K + e, _AP_H * (1.0 + np.exp(-tau)) * e
-
-
-def _gl_panels(panels, n):
-    x, w = np.polynomial.legendre.leggauss(n)
-    ys, ws = [], []
-    for a, b in panels:
-        ys.append((a + b) / 2 + (b - a) / 2 * x)
-        ws.append(w * (b - a) / 2)
-    return np.concatenate(ys), np.concatenate(ws)
-
-
-_AP_Y, _AP_YW = _gl_panels([(0.0, 1.5), (1.5, 3.0), (3.0, 5.5)], 10)
-_AP_YW = _AP_YW / np.expm1(2 * np.pi * _AP_Y)
-
-_MB_SIGMA = 0.5
-
-
-def _mb_rule(l_max: float):
-    """Trapezoid rule on ``Re s = -1 - sigma`` for ``lambda <= e^{l_max}``: nodes ``s``,
-    weights (``h / pi`` times the Mellin transform, first node halved) and the alias period
-    ``P = 2 pi / h``.  ``P >= max(8 pi, log lambda + 22)`` keeps the aliases' Taylor series
-    (ratio ``lambda e^{-P} <= e^{-22}``) short; the cut ``|tau| <= 12 + sigma log(lambda) / pi``
-    leaves ``|integrand| < 4e-17``."""
-    P = max(8.0 * np.pi, l_max + 22.0)
-    h = 2.0 * np.pi / P
-    tmax = 12.0 + _MB_SIGMA * max(l_max, 0.0) / np.pi
-    tau = np.arange(0.0, tmax, h)
-    s = -1.0 - _MB_SIGMA + 1j * tau
-    w = np.full(tau.shape, h / np.pi) * (np.pi / (s * (s + 1.0) * np.sin(np.pi * s)))
-    w[0] *= 0.5
-    return s, w, P
-
-
-_INT_K = np.arange(1, max(_AP_K, 4) + 1, dtype=float)  # integer exponents 1..8
-
 
 # ---------------------------------------------------------------------------------------------
 # moments E[a^s] = prod_j (1 - p_j + p_j (1 - mu_j)^s) and their derivatives in mu
 # ---------------------------------------------------------------------------------------------
-
-
-def _loo_prod(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Product over the last axis and the leave-one-out products (prefix times suffix)."""
-    m = f.shape[-1]
-    pre = np.ones_like(f)
-    suf = np.ones_like(f)
-    if m > 1:
-        np.cumprod(f[..., :-1], axis=-1, out=pre[..., 1:])
-        np.cumprod(f[..., :0:-1], axis=-1, out=suf[..., -2::-1])
-    return pre[..., -1] * f[..., -1] if m else np.ones(f.shape[:-1], f.dtype), pre * suf
 
 
 def _moments(p: np.ndarray, lg: np.ndarray, s: np.ndarray, grad: bool = False):
@@ -219,7 +160,7 @@ def _moments(p: np.ndarray, lg: np.ndarray, s: np.ndarray, grad: bool = False):
     f = (1.0 - p)[:, None, :] + p[:, None, :] * z
     if not grad:
         return np.prod(f, axis=-1)
-    e, loo = _loo_prod(f)
+    e, loo = loo_prod(f)
     # d/dmu (1 - mu)^s = -s (1 - mu)^{s - 1}
     dz = -s[None, :, None] * np.exp((s[None, :, None] - 1.0) * lg[:, None, :])
     return e, loo * (p[:, None, :] * dz)
@@ -249,7 +190,7 @@ def _a_log_a(p, lg, grad=False):
     rho = p * b * lg / f
     if not grad:
         return np.prod(f, axis=-1) * rho.sum(-1)
-    e1, loo = _loo_prod(f)
+    e1, loo = loo_prod(f)
     de1 = -p * loo
     srho = rho.sum(-1)
     # d rho / d mu = p [ -(1 + lg) / f + b lg p / f^2 ]
@@ -361,67 +302,21 @@ def _cond_entropy(p, lg, w, c, grad=False):
 # ---------------------------------------------------------------------------------------------
 
 
-def _subset_tables(n: int, c: float):
-    """Matrices of ``P = A @ (m * (B @ (cv * E)))`` over bitmask subsets of ``n`` robots.
-
-    ``B[U, V] = [V subset U]``, ``cv[V] = (-c)^{|V|}``, ``A[z, U] = (-1)^{|U - z|} [z subset U]``
-    (``z`` the set of robots reading 1).
-    """
-    size = 1 << n
-    idx = np.arange(size)
-    sub = (idx[None, :] & ~idx[:, None]) == 0  # sub[U, V]: V subset U
-    pop = np.array([bin(v).count("1") for v in idx])
-    b = sub.astype(float)
-    cv = (-c) ** pop
-    a = sub.T * (-1.0) ** (pop[None, :] - pop[:, None])  # a[z, U] = [z subset U] (-1)^{|U|-|z|}
-    return a, b, cv, pop
-
-
-def _members(n: int) -> np.ndarray:
-    """``(2^n, n)`` 0/1 membership of robot ``i`` in bitmask subset ``U``."""
-    idx = np.arange(1 << n)
-    return ((idx[:, None] >> np.arange(n)[None, :]) & 1).astype(float)
-
-
-def _subset_moments(q, one_minus, mem, grad):
-    """``prod_j (1 - q_j + q_j prod_{i in U} one_minus_ij)`` for every subset ``U``: ``(2^n,)``.
-
-    With ``grad`` also the derivative w.r.t. ``x_ij`` (``one_minus = 1 - x``) as ``(2^n, n, M)``.
-    """
-    with np.errstate(divide="ignore"):
-        lo = np.log(one_minus)  # (n, M), may be -inf
-    lo = np.maximum(lo, _LOG_FLOOR)
-    prod_u = np.exp(mem @ lo)  # (2^n, M)
-    f = 1.0 - q[None, :] + q[None, :] * prod_u
-    if not grad:
-        return np.prod(f, axis=-1)
-    e, loo = _loo_prod(f)  # (2^n,), (2^n, M)
-    n = one_minus.shape[0]
-    d = np.zeros((mem.shape[0], n, one_minus.shape[1]))
-    for i in range(n):
-        # d prod_{i' in U} (1 - x_i'j) / d x_ij = -[i in U] prod_{i' in U, i' != i}
-        others = mem.copy()
-        others[:, i] = 0.0
-        po = np.exp(others @ lo)
-        d[:, i, :] = -mem[:, i:i + 1] * q[None, :] * po * loo
-    return e, d
-
-
 def _joint_pz(p, r, mu, alpha, c, p_f, grad):
     """``P(Z = z)`` for all ``2^n`` readings (bit ``i`` of ``z`` = robot ``i`` reads 1).
 
     With ``grad`` also ``dP/dmu (2^n, n, M)`` and ``dP/dalpha (2^n, n, K)``.
     """
     n = mu.shape[0]
-    mem = _members(n)
-    a, b, cv, pop = _subset_tables(n, c)
+    mem = members(n)
+    a, b, cv, pop = subset_tables(n, c)
     lead = (1.0 - p_f) ** pop
     if grad:
-        ev, dev = _subset_moments(p, 1.0 - mu, mem, True)
-        gv, dgv = _subset_moments(r, 1.0 - alpha, mem, True)
+        ev, dev = subset_moments(p, _log_floored(1.0 - mu), mem, True)
+        gv, dgv = subset_moments(r, _log_floored(1.0 - alpha), mem, True)
     else:
-        ev = _subset_moments(p, 1.0 - mu, mem, False)
-        gv = _subset_moments(r, 1.0 - alpha, mem, False)
+        ev = subset_moments(p, _log_floored(1.0 - mu), mem, False)
+        gv = subset_moments(r, _log_floored(1.0 - alpha), mem, False)
     m = lead * gv
     d = b @ (cv * ev)
     pz = a @ (m * d)
@@ -491,6 +386,13 @@ def _check_grads(mu, alpha, dmu, dalpha):
     return dmu, dalpha
 
 
+def _log_floored(one_minus):
+    """``log(1 - x)`` from ``one_minus = 1 - x``, floored at :data:`.subsets.LOG_FLOOR`."""
+    with np.errstate(divide="ignore"):
+        lo = np.log(one_minus)  # may be -inf
+    return np.maximum(lo, _LOG_FLOOR)
+
+
 def _log1m(mu):
     with np.errstate(divide="ignore"):
         return np.maximum(np.log1p(-mu), _LOG_FLOOR)
@@ -501,7 +403,7 @@ def _work_prob(r, alpha, p_f, grad):
     f = 1.0 - np.broadcast_to(r, alpha.shape) * alpha
     if not grad:
         return (1.0 - p_f) * np.prod(f, axis=-1)
-    w, loo = _loo_prod(f)
+    w, loo = loo_prod(f)
     return (1.0 - p_f) * w, -(1.0 - p_f) * np.broadcast_to(r, alpha.shape) * loo
 
 
@@ -535,11 +437,11 @@ def hazard_correlation_bound(r, alpha, *, p_f) -> float:
         raise ValueError(f"r must have shape ({alpha.shape[1]},), got {r.shape}")
     p_f = check_scalar("p_f", p_f, low=0.0, high=1.0)
     n = alpha.shape[0]
-    mem = _members(n)
-    _, _, _, pop = _subset_tables(n, 0.0)
-    m = (1.0 - p_f) ** pop * _subset_moments(r, 1.0 - alpha, mem, False)
+    mem = members(n)
+    _, _, _, pop = subset_tables(n, 0.0)
+    m = (1.0 - p_f) ** pop * subset_moments(r, _log_floored(1.0 - alpha), mem, False)
     # P(W = w) = sum_{T subset not w} (-1)^|T| m_{w u T}: the same Moebius table with c = 0
-    a, _, _, _ = _subset_tables(n, 0.0)
+    a, _, _, _ = subset_tables(n, 0.0)
     pw = a @ m
     marg = m[1 << np.arange(n)]
     hm = -(_xlogx(marg) + _xlogx(1.0 - marg)).sum()
@@ -606,7 +508,7 @@ def _reading(p, r, mu, alpha, dmu, dalpha, p_fp, p_f):
         return np.maximum(-(_xlogx(p1) + _xlogx(1.0 - p1)) - hcond, 0.0)
     w, dw = _work_prob(r, alpha, p_f, True)
     hcond, dh_mu, dh_w = _cond_entropy(p, lg, w, c, grad=True)
-    e1, loo = _loo_prod(1.0 - p * mu)
+    e1, loo = loo_prod(1.0 - p * mu)
     de1 = -p * loo
     p1 = w * (1.0 - c * e1)
     val = -(_xlogx(p1) + _xlogx(1.0 - p1)) - hcond
@@ -618,7 +520,8 @@ def _reading(p, r, mu, alpha, dmu, dalpha, p_fp, p_f):
     return np.maximum(val, 0.0), g
 
 
-def clique_information(p, r, mu, alpha, *, p_fp, p_f) -> float:
+def clique_information(p, r, mu, alpha, *, p_fp, p_f, tc_max_robots: int = TC_MAX_ROBOTS
+                       ) -> float:
     """``I[X; Z_C]`` of the ``n`` robots' joint readings (eqs. 6, 15), in nats.
 
     ``I = H[Z] - sum_i H[z_i | X] + TC[Z | X]`` with ``H[Z]`` exact (inclusion-exclusion) and
@@ -638,12 +541,16 @@ def clique_information(p, r, mu, alpha, *, p_fp, p_f) -> float:
     alpha : array_like, shape (n, K)
         As in :func:`reading_information`, ``1 <= n <= 6``.
     p_fp, p_f : float
+    tc_max_robots : int
+        Largest shared-hazard component whose ``TC`` is computed (default
+        :data:`TC_MAX_ROBOTS`; at most :data:`TC_LIMIT_ROBOTS`).
     """
     p, r, mu, alpha, p_fp, p_f = _check_common(p, r, mu, alpha, p_fp, p_f, rowwise=False)
-    return _clique(p, r, mu, alpha, None, None, p_fp, p_f)
+    return _clique(p, r, mu, alpha, None, None, p_fp, p_f, tc_max_robots)
 
 
-def clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, *, p_fp, p_f
+def clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, *, p_fp, p_f,
+                                    tc_max_robots: int = TC_MAX_ROBOTS
                                     ) -> tuple[float, np.ndarray]:
     """:func:`clique_information` and its gradient with respect to every robot position, ``(n, 2)``.
 
@@ -654,16 +561,16 @@ def clique_information_and_gradient(p, r, mu, alpha, dmu, dalpha, *, p_fp, p_f
     """
     p, r, mu, alpha, p_fp, p_f = _check_common(p, r, mu, alpha, p_fp, p_f, rowwise=False)
     dmu, dalpha = _check_grads(mu, alpha, dmu, dalpha)
-    return _clique(p, r, mu, alpha, dmu, dalpha, p_fp, p_f)
+    return _clique(p, r, mu, alpha, dmu, dalpha, p_fp, p_f, tc_max_robots)
 
 
-def _clique(p, r, mu, alpha, dmu, dalpha, p_fp, p_f):
+def _clique(p, r, mu, alpha, dmu, dalpha, p_fp, p_f, tc_max_robots):
     c = 1.0 - p_fp
     grad = dmu is not None
     lg = _log1m(mu)
     pb = np.broadcast_to(p, mu.shape)
     comps = [g for g in factored_tc.shared_hazard_components(alpha)
-             if 2 <= g.size <= TC_MAX_ROBOTS]
+             if 2 <= g.size <= tc_max_robots]
     if not grad:
         pz = _joint_pz(p, r, mu, alpha, c, p_f, False)
         w = _work_prob(r, alpha, p_f, False)
@@ -712,7 +619,8 @@ def total_correlation(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
     return max(tc, 0.0), err
 
 
-def clique_information_with_bound(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float, float]:
+def clique_information_with_bound(p, r, mu, alpha, *, p_fp, p_f,
+                                  tc_max_robots: int = TC_MAX_ROBOTS) -> tuple[float, float]:
     """:func:`clique_information` ``L`` and a bound ``B`` on what it omits: ``L <= I <= L + B``.
 
     ``B`` sums, over the shared-hazard components of more than ``TC_MAX_ROBOTS`` robots (whose
@@ -725,9 +633,9 @@ def clique_information_with_bound(p, r, mu, alpha, *, p_fp, p_f) -> tuple[float,
     Arguments as in :func:`clique_information`.
     """
     p, r, mu, alpha, p_fp, p_f = _check_common(p, r, mu, alpha, p_fp, p_f, rowwise=False)
-    value = _clique(p, r, mu, alpha, None, None, p_fp, p_f)
+    value = _clique(p, r, mu, alpha, None, None, p_fp, p_f, tc_max_robots)
     bound = sum(factored_tc_bound.component_tc_bound(p, r, mu[g], alpha[g], 1.0 - p_fp, p_f)
-                for g in factored_tc.shared_hazard_components(alpha) if g.size > TC_MAX_ROBOTS)
+                for g in factored_tc.shared_hazard_components(alpha) if g.size > tc_max_robots)
     return value, float(bound)
 
 

@@ -92,6 +92,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import erfc
 
+from hazard_search_env.beliefs.factored.subsets import loo_prod, moebius, work_moments
+
 __all__ = [
     "shared_hazard_components",
     "component_total_correlation",
@@ -142,23 +144,6 @@ def shared_hazard_components(alpha: np.ndarray) -> list[np.ndarray]:
     return comps
 
 
-def _loo_prod(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Product over the last axis and the leave-one-out products (prefix times suffix)."""
-    m = f.shape[-1]
-    if m == 0:
-        return np.ones(f.shape[:-1], f.dtype), f.copy()
-    pre = np.empty_like(f)
-    suf = np.empty_like(f)
-    pre[..., 0] = 1.0
-    suf[..., -1] = 1.0
-    if m > 1:
-        np.cumprod(f[..., :-1], axis=-1, out=pre[..., 1:])
-        np.cumprod(f[..., :0:-1], axis=-1, out=suf[..., -2::-1])
-    total = pre[..., -1] * f[..., -1]
-    pre *= suf
-    return total, pre
-
-
 def _nice(n: int) -> int:
     """Smallest ``m >= n`` of the form ``2^a 3^b 5^c`` (fast FFT sizes), even."""
     m = max(n, 2)
@@ -177,40 +162,6 @@ def _chernoff_cut(p: np.ndarray, l_i: np.ndarray, tol: float) -> float:
     with np.errstate(over="ignore"):
         lg = np.log1p(p[None, :] * np.expm1(_T_CHERNOFF[:, None] * l_i[None, :])).sum(-1)
     return float(np.min((lg - np.log(tol)) / _T_CHERNOFF))
-
-
-def _members(n: int) -> np.ndarray:
-    idx = np.arange(1 << n)
-    return ((idx[:, None] >> np.arange(n)[None, :]) & 1).astype(float)
-
-
-def _moebius(n: int) -> np.ndarray:
-    """``A[W, U] = [W subset U] (-1)^{|U| - |W|}``: ``P_W = A @ m``."""
-    idx = np.arange(1 << n)
-    sub = (idx[:, None] & ~idx[None, :]) == 0  # sub[W, U]: W subset U
-    pop = _members(n).sum(1)
-    return sub * (-1.0) ** (pop[None, :] - pop[:, None])
-
-
-def _work_moments(r, alpha, p_f, grad):
-    """``m_U = (1 - p_f)^{|U|} prod_k (1 - r_k + r_k prod_{i in U} (1 - alpha_ik))`` and
-    ``d m_U / d alpha_ik`` as ``(2^n, n, K)``."""
-    n, k = alpha.shape
-    mem = _members(n)
-    lead = (1.0 - p_f) ** mem.sum(1)
-    with np.errstate(divide="ignore"):
-        lo = np.maximum(np.log1p(-alpha), -700.0)
-    prod_u = np.exp(mem @ lo)  # (2^n, K)
-    f = 1.0 - r[None, :] + r[None, :] * prod_u
-    if not grad:
-        return lead * np.prod(f, axis=-1), None
-    g, loo = _loo_prod(f)
-    d = np.zeros((1 << n, n, k))
-    for i in range(n):
-        others = mem.copy()
-        others[:, i] = 0.0
-        d[:, i, :] = -mem[:, i:i + 1] * r[None, :] * np.exp(others @ lo) * loo
-    return lead * g, lead[:, None, None] * d
 
 
 def _d_on_grid(a, pw, m1, c, grad):
@@ -287,8 +238,8 @@ def component_total_correlation(p, r, mu, alpha, c: float, p_f: float, grad: boo
         return zero
     step = GRID_STEP.get(n, _STEP_DEFAULT) if step is None else step
     # ---- working-set law
-    m_u, dm_u = _work_moments(r, alpha, p_f, grad)
-    amat = _moebius(n)
+    m_u, dm_u = work_moments(r, alpha, p_f, grad)
+    amat = moebius(n)
     pw = amat @ m_u
     m1 = m_u[1 << np.arange(n)]
     # ---- cells: l = -log(1 - mu), capped; classes by covering set
@@ -442,7 +393,7 @@ def _class_factor(p_s, lmat_s, ws, keep: bool = False):
     for sl in _blocks(shape, p_s.size):
         term = _class_terms(p_s, phases, sl)
         if keep:
-            out[sl], loo = _loo_prod((1.0 - p_s) + term)
+            out[sl], loo = loo_prod((1.0 - p_s) + term)
             kept.append((term, loo))
         else:
             out[sl] = np.prod((1.0 - p_s) + term, axis=-1)
@@ -461,7 +412,7 @@ def _class_grad(p_s, lmat_s, ws, r_s, kept=None):
             term, loo = kept[b]
         else:
             term = _class_terms(p_s, phases, sl)
-            _, loo = _loo_prod((1.0 - p_s) + term)
+            _, loo = loo_prod((1.0 - p_s) + term)
         t = r_s[sl][..., None] * term * loo  # (block..., J)
         for a in range(s):
             marg = t.sum(axis=tuple(c for c in range(s) if c != a))  # (N_a or block, J)

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hazard_search_env.beliefs.factored.tc import _members, _moebius, _work_moments
+from hazard_search_env.beliefs.factored.subsets import members, moebius, work_moments
 
 __all__ = ["component_tc_bound", "chi_square", "central_moments", "gamma_moment_bound"]
 
@@ -70,9 +70,9 @@ def central_moments(pw: np.ndarray, m1: np.ndarray) -> np.ndarray:
     ``pw (2^n,)`` the law of the working set (bit ``i`` of the index = robot ``i`` works),
     ``m1 (n,)`` its marginals."""
     n = m1.shape[0]
-    mem = _members(n)  # (2^n, n): W's members
+    mem = members(n)  # (2^n, n): W's members
     dev = mem - m1[None, :]  # W_i - m_i
-    tmask = _members(n).astype(bool)  # (2^n subsets T, n)
+    tmask = members(n).astype(bool)  # (2^n subsets T, n)
     prods = np.prod(np.where(tmask[:, None, :], dev[None, :, :], 1.0), axis=-1)  # (T, W)
     return prods @ pw
 
@@ -82,7 +82,7 @@ def chi_square(b: np.ndarray, pw: np.ndarray, m1: np.ndarray) -> float:
     n = m1.shape[0]
     gam = b / (m1 * (1.0 - m1 * b))
     ct = central_moments(pw, m1)
-    tmask = _members(n).astype(bool)
+    tmask = members(n).astype(bool)
     big = tmask.sum(1) >= 2
     g_t = np.prod(np.where(tmask, gam[None, :], 1.0), axis=1)
     return float(np.sum((ct**2 * g_t)[big]))
@@ -137,7 +137,7 @@ def component_tc_bound(p, r, mu, alpha, c: float, p_f: float) -> float:
     n = mu.shape[0]
     if n < 2:
         return 0.0
-    m_u, _ = _work_moments(r, alpha, p_f, False)
+    m_u, _ = work_moments(r, alpha, p_f, False)
     m1 = m_u[1 << np.arange(n)]
     doomed = (m1 < _DOOMED) | (m1 > 1.0 - _DOOMED)
     if doomed.any():  # gamma ~ 1/m or 1/(1 - m) overflows.  TC(Z_G) = TC(Z_rest) +
@@ -150,16 +150,16 @@ def component_tc_bound(p, r, mu, alpha, c: float, p_f: float) -> float:
         keep = ~doomed
         rest = component_tc_bound(p, r, mu[keep], alpha[keep], c, p_f) if keep.sum() > 1 else 0.0
         return rest + extra * (1.0 + _ROUNDING)
-    pw = _moebius(n) @ m_u
+    pw = moebius(n) @ m_u
     ct = central_moments(pw, m1)
     # rounding of the Moebius sums (2^n alternating terms) and of the 2^n-term moment sums
     ct = np.abs(ct) + 4.0 ** n * 8.0 * np.finfo(float).eps
     eg = np.stack([gamma_moment_bound(p, mu[i], float(m1[i]), c, n) for i in range(n)])
-    tmask = _members(n).astype(bool)
+    tmask = members(n).astype(bool)
     size = tmask.sum(1).astype(int)
     total = 0.0
     for t_idx in np.flatnonzero(size >= 2):
         k = size[t_idx]
-        members = np.flatnonzero(tmask[t_idx])
-        total += ct[t_idx] ** 2 * float(np.prod(eg[members, k] ** (1.0 / k)))
+        who = np.flatnonzero(tmask[t_idx])
+        total += ct[t_idx] ** 2 * float(np.prod(eg[who, k] ** (1.0 / k)))
     return float(np.log1p(total)) * (1.0 + _ROUNDING) + _ROUNDING * total
