@@ -10,6 +10,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+from hazard_search_env import scenarios
 from hazard_search_env.beliefs.protocol import Belief, IncorporateResult
 from hazard_search_env.core import kinds
 from hazard_search_env.core.comms import Communication, disk_adjacency, disk_neighbors
@@ -18,6 +19,7 @@ from hazard_search_env.core.metrics import ospa_and_gospa
 from hazard_search_env.core.world import Measurement, World
 from hazard_search_env.env.observation import GLOBAL_SHAPE, ObservationLayout, PixelGrid
 from hazard_search_env.env.views import ReadOnlyBelief, RobotView
+from hazard_search_env.scenarios import Scenario
 
 __all__ = ["HazardSearchParallelEnv"]
 
@@ -59,7 +61,10 @@ class HazardSearchParallelEnv(ParallelEnv):
     ``max(target_min_separation, min_leaf_size)`` apart; hazards: ``0..max_hazards`` (or
     ``n_hazards``) at least ``hazard_base_clearance`` from the base.  Robots on a small arc around
     the base.  ``reset(options={"targets": ..., "hazards": ..., "robots": ...})`` fixes them.
-    Beliefs start at the prior (uniform cardinality, then uniform within).
+    Beliefs start at the prior (uniform cardinality, then uniform within).  A scenario given
+    as ``scenario=`` (a registered name or a :class:`~hazard_search_env.scenarios.Scenario`)
+    sets the config's fields and may draw each episode's start and truth (its
+    ``reset_options`` hook; options given to ``reset`` win).
 
     ## Episode End
     Truncation after ``max_cycles`` steps.  With ``terminate_on_confidence=True``, termination
@@ -110,12 +115,14 @@ class HazardSearchParallelEnv(ParallelEnv):
     }
 
     def __init__(self, config: HazardSearchConfig | dict | None = None,
-                 render_mode: str | None = None, scenario: str | None = None,
+                 render_mode: str | None = None, scenario: str | Scenario | None = None,
                  **kwargs: Any) -> None:
+        #: the scenario object when one was given (its hooks run at reset), else None
+        self.scenario = None if scenario is None else scenarios.get(scenario)
         if scenario is not None:
             if config is not None:
                 raise ValueError("give a config or a scenario (with overrides), not both")
-            config = HazardSearchConfig.from_scenario(scenario)
+            config = self.scenario.config()
         if config is None:
             config = HazardSearchConfig()
         elif isinstance(config, dict):
@@ -206,6 +213,10 @@ class HazardSearchParallelEnv(ParallelEnv):
             warnings.warn(f"ignoring unknown reset options {sorted(unknown)}; known: "
                           f"{sorted(allowed)}", stacklevel=2)
         cfg = self.config
+        if self.scenario is not None and self.scenario.has_reset_hook:
+            # the scenario's start and truth for this episode; options given to reset win
+            options = {**self.scenario.reset_options(cfg, self._np_random.spawn(1)[0]),
+                       **options}
         self.world = World(cfg, self._np_random, targets=options.get("targets"),
                            hazards=options.get("hazards"), robots=options.get("robots"))
         self.comms = Communication(cfg.n_robots, cfg.comm_radius, drop_prob=cfg.comm_drop_prob,
