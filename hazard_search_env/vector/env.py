@@ -1,0 +1,371 @@
+"""The batched simulator: ``num_envs`` independent episodes of the hazard search, stepped
+together in tensor operations (``belief="factored"`` only).
+
+One step is the single env's (:class:`.HazardSearchParallelEnv`, "One step" in
+``docs/design.md``), for every environment at once:
+
+1. move: ``q += k a / max(1, |a|)`` (:func:`.control.displacement`), clipped to the world;
+2. reward: ``I[X; z_i]`` at the new position under robot ``i``'s belief before this step's
+   readings (eqs. 6, 15; :mod:`.information`);
+3. sense: two uniform draws per robot, failure ``f_i`` (eq. 2 on the true hazards), then
+   detection ``z_i`` (eq. 3 on the true targets, 0 if failed);
+4. communicate: Alg. 1 (:mod:`.comms`), failure notices to the working robots within ``R_c``
+   and to the base station;
+5. incorporate: one batch per node, no-event readings first, then the events in groups of 6
+   in key order (:mod:`.update`);
+6. replace: a failed robot restarts at the base with a copy of the base station's belief;
+7. observe: rasters (:mod:`.observe`), rewards (penalty, team mean), infos.
+
+Environments that end are reset in place (their last observation kept in
+``infos["final_observation"]`` with the mask ``infos["_final_observation"]``, as Gymnasium's
+vector envs do).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..config import HazardSearchConfig
+from ..factored import EVENT_GROUP, prior_mean  # noqa: F401  (EVENT_GROUP: documented above)
+from .comms import disk, replace, route
+from .information import InformationRule, reading_information
+from .metrics import episode_metrics
+from .observe import observe
+from .random import PURPOSE, uniform
+from .rows import local_rows
+from .spec import VecSpec
+from .truth import draw_truth, sense, starts
+from .update import event_update, quiet_update
+
+__all__ = ["VecHazardSearchEnv", "make_vec"]
+
+_METRICS = ("end", "every", "never")
+
+
+def make_vec(num_envs: int, scenario: str = "paper", *, device: str | torch.device = "cpu",
+             seed: int | None = None, dtype: torch.dtype = torch.float64,
+             **overrides: Any) -> VecHazardSearchEnv:
+    """A batched env of ``num_envs`` episodes of ``scenario`` with ``overrides`` applied.
+
+    ``belief`` is forced to ``"factored"`` (the ``paper`` preset defaults to the exact belief);
+    an explicit ``belief="exact"`` raises ``ValueError``.  Env options (``metrics``,
+    ``obs_dtype``, ``full_infos``) may be passed among the overrides.
+    """
+    opts = {k: overrides.pop(k) for k in ("metrics", "obs_dtype", "full_infos")
+            if k in overrides}
+    if "belief" in overrides and overrides["belief"] != "factored":
+        raise ValueError(f"belief must be 'factored' in the batched simulator, got "
+                         f"{overrides['belief']!r}: the exact belief enumerates sets of cells on "
+                         "an adaptive quadtree, whose size changes per environment and step, "
+                         "which does not batch into fixed-shape tensors")
+    overrides["belief"] = "factored"
+    config = HazardSearchConfig.from_scenario(scenario, **overrides)
+    env = VecHazardSearchEnv(config, num_envs, device=device, dtype=dtype, **opts)
+    env.reset(seed=seed)
+    return env
+
+
+class VecHazardSearchEnv:
+    """``num_envs`` hazard-search episodes with factored beliefs, stepped together.
+
+    Parameters
+    ----------
+    config : HazardSearchConfig
+        Must have ``belief="factored"`` and no faults (:func:`.spec.check_config`).
+    num_envs : int
+        At least 1.
+    device, dtype
+        Where and in which float type (``torch.float64`` default, or ``torch.float32``).
+    metrics : {"end", "every", "never"}
+        When OSPA/GOSPA and the estimate's size are computed into the infos (on the host).
+    obs_dtype : torch.dtype
+        Observations' dtype (``torch.float32``, the single env's; ``float64`` skips the cast).
+    full_infos : bool
+        Also report every robot's entropy and expected number of targets each step.
+
+    Attributes (tensors, environment index first)
+    ----------
+    q : (E, N, 2) positions; t : (E,) step; birth, incarnation, failures : (E, N)
+    P : (E, N + 1, m_t) target occupancies of the robots and (last) the base station
+    R : (E, N + 1, m_h) hazard occupancies
+    held : (E, N, N + 1) Alg. 1's bookkeeping (:mod:`.comms`)
+    log_q, log_z : (E, N, max_cycles, 2), (E, N, max_cycles) every robot's own readings
+    """
+
+    def __init__(self, config: HazardSearchConfig, num_envs: int, *,
+                 device: str | torch.device = "cpu", dtype: torch.dtype = torch.float64,
+                 metrics: str = "end", obs_dtype: torch.dtype = torch.float32,
+                 full_infos: bool = False) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if metrics not in _METRICS:
+            raise ValueError(f"metrics must be one of {_METRICS}, got {metrics!r}")
+        if obs_dtype not in (torch.float32, torch.float64):
+            raise ValueError(f"obs_dtype must be torch.float32 or torch.float64, got {obs_dtype}")
+        self.spec = spec = VecSpec(config, device, dtype)
+        self.config = config
+        self.num_envs = E = int(num_envs)
+        self.n_robots = N = config.n_robots
+        self.device, self.dtype = spec.device, dtype
+        self.metrics, self.obs_dtype, self.full_infos = metrics, obs_dtype, bool(full_infos)
+        self.observation_layout = spec.layout
+        self.obs_dim = spec.layout.size
+        self.rule = InformationRule(config.p_fp, config.p_f, spec.device, dtype)
+        self._tpat = spec.tensor(spec.target.pattern)
+        self._hpat = spec.tensor(spec.hazard.pattern)
+        mt, mh = spec.target.n_cells, spec.hazard.n_cells
+        self._p0 = prior_mean(config.max_targets, mt, config.prior) / mt
+        self._r0 = prior_mean(config.max_hazards, mh, config.prior) / mh
+        dev = spec.device
+        L = spec.max_cycles
+        z64 = dict(dtype=torch.int64, device=dev)
+        self.q = torch.zeros((E, N, 2), dtype=dtype, device=dev)
+        self.t = torch.zeros(E, **z64)
+        self.birth = torch.zeros((E, N), **z64)
+        self.incarnation = torch.zeros((E, N), **z64)
+        self.failures = torch.zeros((E, N), **z64)
+        self.episode = torch.zeros(E, **z64)
+        self.P = torch.full((E, N + 1, mt), self._p0, dtype=dtype, device=dev)
+        self.R = torch.full((E, N + 1, mh), self._r0, dtype=dtype, device=dev)
+        self.held = torch.full((E, N, N + 1), -1, **z64)
+        self.log_q = torch.zeros((E, N, L, 2), dtype=dtype, device=dev)
+        self.log_z = torch.zeros((E, N, L), dtype=torch.bool, device=dev)
+        self._scratch_t = torch.zeros(E * (N + 1) * mt, dtype=dtype, device=dev)
+        self._scratch_h = torch.zeros(E * (N + 1) * mh, dtype=dtype, device=dev)
+        self._start = starts(spec)
+        self.targets = torch.zeros((E, config.max_targets, 2), dtype=dtype, device=dev)
+        self.target_mask = torch.zeros((E, config.max_targets), dtype=torch.bool, device=dev)
+        self.hazards = torch.zeros((E, config.max_hazards, 2), dtype=dtype, device=dev)
+        self.hazard_mask = torch.zeros((E, config.max_hazards), dtype=torch.bool, device=dev)
+        self.seed = 0
+        self.last_uniforms = torch.zeros((E, 2, N), dtype=torch.float64, device=dev)
+        self.last_failed = torch.zeros((E, N), dtype=torch.bool, device=dev)
+        self.last_adjacency = torch.zeros((E, N, N), dtype=torch.bool, device=dev)
+        self._envs = torch.arange(E, device=dev)
+
+    # ---- reset ---------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None
+              ) -> tuple[torch.Tensor, dict]:
+        """Start every environment's first episode (of ``seed``: env ``b``'s episode ``k``
+        depends only on ``(seed, b, k)``); ``options`` may fix ``targets``/``hazards``/
+        ``robots`` for every environment (arrays ``(E, k, 2)`` or ``(k, 2)``)."""
+        if seed is None:
+            seed = int(np.random.SeedSequence().generate_state(1, dtype=np.uint32)[0])
+        if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) \
+                or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        self.seed = int(seed)
+        self.episode.zero_()
+        self._reset_envs(self._envs, options)
+        return self._observe(), self._infos(torch.zeros(self.num_envs, dtype=torch.bool,
+                                                        device=self.device))
+
+    def reset_at(self, indices) -> torch.Tensor:
+        """Start a new episode in the environments ``indices``; returns all observations."""
+        idx = torch.as_tensor(indices, device=self.device).reshape(-1)
+        if idx.dtype == torch.bool:
+            idx = torch.nonzero(idx).reshape(-1)
+        idx = idx.to(torch.int64)
+        if idx.numel() and (int(idx.min()) < 0 or int(idx.max()) >= self.num_envs):
+            raise ValueError(f"indices must lie in [0, {self.num_envs - 1}]")
+        self.episode[idx] += 1
+        self._reset_envs(idx, None)
+        return self._observe()
+
+    def _reset_envs(self, idx: torch.Tensor, options: dict | None) -> None:
+        if idx.numel() == 0:
+            return
+        spec = self.spec
+        tg, tm, hz, hm = draw_truth(spec, self.seed, idx, self.episode[idx])
+        if options:
+            unknown = set(options) - {"targets", "hazards", "robots"}
+            if unknown:
+                raise ValueError(f"unknown reset options {sorted(unknown)}")
+            for name, pts, mask in (("targets", tg, tm), ("hazards", hz, hm)):
+                if name in options:
+                    v = spec.tensor(options[name]).expand(len(idx), -1, 2)
+                    if v.shape[1] > pts.shape[1]:
+                        raise ValueError(f"{name} may hold at most {pts.shape[1]} points")
+                    pts.zero_()
+                    mask.zero_()
+                    pts[:, :v.shape[1]] = v
+                    mask[:, :v.shape[1]] = True
+        self.targets[idx], self.target_mask[idx] = tg, tm
+        self.hazards[idx], self.hazard_mask[idx] = hz, hm
+        start = self._start
+        if options and "robots" in options:
+            start = spec.tensor(options["robots"]).reshape(self.n_robots, 2)
+        self.q[idx] = start
+        for name in ("t",):
+            getattr(self, name)[idx] = 0
+        for a in (self.birth, self.incarnation, self.failures):
+            a[idx] = 0
+        self.P[idx] = self._p0
+        self.R[idx] = self._r0
+        self.held[idx] = -1
+        self.log_z[idx] = False
+        self.log_q[idx] = 0.0
+        self.last_failed[idx] = False
+        self.last_adjacency[idx] = False
+
+    # ---- step ----------------------------------------------------------------------------
+    def _actions(self, actions) -> torch.Tensor:
+        a = torch.as_tensor(actions, device=self.device).to(self.dtype)
+        shape = (self.num_envs, self.n_robots, 2)
+        if tuple(a.shape) != shape:
+            raise ValueError(f"actions must have shape {shape}, got {tuple(a.shape)}")
+        if bool(torch.isnan(a).any()):
+            raise ValueError("actions must not be NaN")
+        return torch.clamp(a, -1.0, 1.0)
+
+    def step(self, actions) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor,
+                                     dict]:
+        """One step of every environment (module docstring); returns ``obs (E, N, obs_dim)``,
+        ``rewards (E, N)``, ``terminated (E,)``, ``truncated (E,)`` and ``infos``."""
+        a = self._actions(actions)
+        spec, c = self.spec, self.config
+        E, N = self.num_envs, self.n_robots
+        dt = self.dtype
+        self.t += 1
+        t = self.t
+        # move
+        norm = torch.clamp(torch.linalg.vector_norm(a, dim=-1, keepdim=True), min=1.0)
+        q = self.q + c.step_size * a / norm
+        q = torch.stack([q[..., 0].clamp(0.0, c.width), q[..., 1].clamp(0.0, c.height)], -1)
+        self.q = q
+        # reward: the information of the coming readings under the pre-step beliefs
+        trow = local_rows(spec.target, q, self._tpat)
+        hrow = local_rows(spec.hazard, q, self._hpat)
+        if c.reward_mode == "mi":
+            gain = self._gains(trow, hrow)
+        else:
+            gain = torch.zeros((E, N), dtype=dt, device=self.device)
+            h_before = self.entropy()[:, :N]
+        # sense
+        u = uniform(self.seed, self._envs, self.episode, t, PURPOSE["sense"], (2, N))
+        self.last_uniforms = u
+        failed, z = sense(spec, q, self.targets, self.target_mask, self.hazards,
+                          self.hazard_mask, u.to(dt))
+        slot = (t - 1).clamp(max=spec.max_cycles - 1)
+        self.log_q[self._envs, :, slot] = q
+        self.log_z[self._envs, :, slot] = z
+        # communicate (Alg. 1)
+        base = spec.tensor(spec.base).expand(E, 1, 2)
+        near = disk(torch.cat([q, base], dim=1), c.comm_radius)
+        adj, d = route(self.held, self.birth, t, near, failed)
+        self.last_adjacency = adj
+        # incorporate
+        self._incorporate(d)
+        if c.reward_mode == "mi":
+            r = gain.clone()
+        else:
+            h_after = self.entropy()[:, :N]
+            r = torch.where(failed, torch.zeros_like(gain), h_before - h_after)
+        r = r - c.failure_penalty * failed.to(dt)
+        if c.team_reward:
+            r = r.mean(dim=1, keepdim=True).expand(E, N).clone()
+        # replace
+        self._replace(failed)
+        self.last_failed = failed
+        truncated = t >= c.max_cycles
+        if c.terminate_on_confidence:
+            terminated = (self.entropy()[:, :N] < c.confidence_entropy).all(dim=1)
+        else:
+            terminated = torch.zeros(E, dtype=torch.bool, device=self.device)
+        obs = self._observe()
+        done = truncated | terminated
+        infos = self._infos(done)
+        if bool(done.any()):
+            infos["final_observation"] = obs.clone()
+            infos["_final_observation"] = done.clone()
+            obs = self.reset_at(done)
+        return obs, r, terminated, truncated, infos
+
+    def _gains(self, trow, hrow) -> torch.Tensor:
+        N = self.n_robots
+        p = self._window(self.P[:, :N], trow)
+        r = self._window(self.R[:, :N], hrow)
+        mu = torch.where(trow.cells >= 0, trow.values, torch.zeros_like(trow.values))
+        p = torch.where(mu > 0, p, torch.zeros_like(p))
+        return reading_information(self.rule, p, mu, r, hrow.values)
+
+    @staticmethod
+    def _window(belief: torch.Tensor, rows) -> torch.Tensor:
+        return torch.gather(belief, 2, rows.cells.clamp(min=0))
+
+    def _incorporate(self, d) -> None:
+        spec, c = self.spec, self.config
+        N = self.n_robots
+        pos = self.log_q[d.env, d.sender, d.step - 1]  # (K, 2)
+        zz = self.log_z[d.env, d.sender, d.step - 1]
+        Pf = self.P.view(-1, spec.target.n_cells)
+        Rf = self.R.view(-1, spec.hazard.n_cells)
+        # hazards: every delivered reading is a no-event (f = 0); notices are events
+        hr = local_rows(spec.hazard, pos, self._hpat)
+        quiet_update(Rf, self._scratch_h, d.node, hr.cells, hr.values)
+        if d.notice_env.numel():
+            npos = self.q[d.notice_env, d.notice_sender]
+            nr = local_rows(spec.hazard, npos, self._hpat)
+            event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
+                         1.0 - c.p_f)
+        tr = local_rows(spec.target, pos, self._tpat)
+        quiet = ~zz
+        quiet_update(Pf, self._scratch_t, d.node[quiet], tr.cells[quiet], tr.values[quiet])
+        event_update(Pf, spec.target, d.node[zz], tr.ix0[zz], tr.iy0[zz], tr.cells[zz],
+                     tr.values[zz], 1.0 - c.p_fp)
+        del N
+
+    def _replace(self, failed: torch.Tensor) -> None:
+        N = self.n_robots
+        fm = failed[:, :, None]
+        self.P[:, :N] = torch.where(fm, self.P[:, N:N + 1], self.P[:, :N])
+        self.R[:, :N] = torch.where(fm, self.R[:, N:N + 1], self.R[:, :N])
+        base = self.spec.tensor(self.spec.base)
+        self.q = torch.where(fm, base, self.q)
+        self.incarnation += failed.to(torch.int64)
+        self.failures += failed.to(torch.int64)
+        self.birth = torch.where(failed, self.t[:, None], self.birth)
+        replace(self.held, failed)
+
+    # ---- observations and infos -----------------------------------------------------------
+    def _observe(self) -> torch.Tensor:
+        N = self.n_robots
+        return observe(self.spec, self.P[:, :N], self.R[:, :N], self.q, self.t, self.birth,
+                       self.obs_dtype)
+
+    def entropy(self) -> torch.Tensor:
+        """``sum_j h(p_j)`` per node (robots, then the base), ``(E, N + 1)`` nats."""
+        p = self.P
+        lp = torch.log(p.clamp(min=1e-300, max=1.0))
+        l1 = torch.log((1.0 - p).clamp(min=1e-300, max=1.0))
+        return -(p * lp + (1.0 - p) * l1).sum(-1)
+
+    def _infos(self, done: torch.Tensor) -> dict:
+        N = self.n_robots
+        infos = {"failed": self.last_failed.clone(), "failures": self.failures.clone(),
+                 "n_true_targets": self.target_mask.sum(dim=1),
+                 "comm_graph": self.last_adjacency.clone(), "position": self.q.clone()}
+        if self.full_infos:
+            infos["entropy"] = self.entropy()[:, :N]
+            infos["expected_targets"] = self.P[:, :N].sum(-1)
+        if self.metrics != "never":
+            sel = done if self.metrics == "end" else torch.ones_like(done)
+            ospa = torch.full((self.num_envs, N), float("nan"), dtype=torch.float64)
+            gospa = ospa.clone()
+            n_est = torch.full((self.num_envs, N), -1, dtype=torch.int64)
+            if bool(sel.any()):
+                idx = torch.nonzero(sel).reshape(-1)
+                o, g, k = episode_metrics(self.config, self.P[idx, :N], self.targets[idx],
+                                          self.target_mask[idx])
+                ospa[idx.cpu()] = torch.as_tensor(o)
+                gospa[idx.cpu()] = torch.as_tensor(g)
+                n_est[idx.cpu()] = torch.as_tensor(k)
+            infos["ospa"] = ospa.to(self.device)
+            infos["gospa"] = gospa.to(self.device)
+            infos["n_map_targets"] = n_est.to(self.device)
+            infos["metrics_mask"] = sel.clone()
+        return infos

@@ -1,0 +1,95 @@
+"""The observation rasters of every robot of every environment, in the single env's layout
+(:class:`~hazard_search_env.observation.ObservationLayout`).
+
+A pixel of a belief raster holds the expected number of targets (hazards) in it: each cell's
+occupancy spread uniformly over the cell (``_spread_regular`` of :mod:`.factored`: the column
+and row overlaps of the pixels with the cells, ``ox @ (occ / area) @ oy.T``).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from .spec import GridSpec, VecSpec
+
+__all__ = ["observe", "spread"]
+
+
+def _overlaps(e0: torch.Tensor, e1: torch.Tensor, side: float, n: int, k: int):
+    """First cell ``(...)``, overlaps ``(..., P, k)`` of the pixel edges ``e0, e1 (..., P)``
+    with ``k`` cells from the first one (:func:`.factored._axis_overlaps`; cells past the grid
+    get 0)."""
+    lo = torch.clamp(torch.floor(e0.min(dim=-1).values / side), min=0).to(torch.int64)
+    lo = torch.clamp(lo, max=max(n - k, 0))
+    idx = lo[..., None] + torch.arange(k, device=e0.device)
+    c0 = idx.to(e0.dtype) * side
+    ov = torch.clamp(torch.minimum(e1[..., :, None], (c0 + side)[..., None, :])
+                     - torch.maximum(e0[..., :, None], c0[..., None, :]), min=0.0)
+    ov = torch.where((idx < n)[..., None, :], ov, torch.zeros_like(ov))
+    return lo, ov
+
+
+def spread(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1, kx: int, ky: int
+           ) -> torch.Tensor:
+    """Expected count per pixel from occupancies ``occ (B, N, m)`` on ``grid`` for pixel
+    edges ``(B, N, P)`` per axis: ``(B, N, Px * Py)``."""
+    B, N, _ = occ.shape
+    nx, ny = grid.shape
+    lox, ox = _overlaps(ex0, ex1, grid.cell[0], nx, kx)
+    loy, oy = _overlaps(ey0, ey1, grid.cell[1], ny, ky)
+    ix = torch.clamp(lox[..., None] + torch.arange(kx, device=occ.device), max=nx - 1)
+    iy = torch.clamp(loy[..., None] + torch.arange(ky, device=occ.device), max=ny - 1)
+    flat = (ix[..., :, None] * ny + iy[..., None, :]).reshape(B, N, kx * ky)
+    w = torch.gather(occ, 2, flat).reshape(B, N, kx, ky) / grid.area
+    return torch.matmul(torch.matmul(ox, w), oy.transpose(-1, -2)).reshape(B, N, -1)
+
+
+def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t: torch.Tensor,
+            birth: torch.Tensor, out_dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    """Observations ``(B, N, size)`` of robots at ``q (B, N, 2)`` with beliefs ``P (B, N, m_t)``
+    and ``R (B, N, m_h)``, clipped to ``[0, max_targets + n_robots + 1]`` like the single env's
+    (computed in the spec's dtype, returned in ``out_dtype``)."""
+    c = spec.config
+    lay = spec.layout
+    B, N, _ = q.shape
+    dev, dt = q.device, q.dtype
+    P_ = lay.ego_pixels
+    ar = torch.arange(P_, device=dev, dtype=dt) * lay.resolution
+    x0 = (q[..., 0] - lay.ego_extent)[..., None] + ar
+    y0 = (q[..., 1] - lay.ego_extent)[..., None] + ar
+    x1, y1 = x0 + lay.resolution, y0 + lay.resolution
+    out = torch.zeros((B, N, lay.size), dtype=dt, device=dev)
+    kx, ky = spec.ego_cells(spec.target)
+    out[..., lay["ego_targets"].slice] = spread(spec.target, P, x0, x1, y0, y1, kx, ky)
+    kx, ky = spec.ego_cells(spec.hazard)
+    out[..., lay["ego_hazards"].slice] = spread(spec.hazard, R, x0, x1, y0, y1, kx, ky)
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    ox = (cx < 0) | (cx > c.width)
+    oy = (cy < 0) | (cy > c.height)
+    out[..., lay["ego_outside"].slice] = (ox[..., :, None] | oy[..., None, :]).reshape(
+        B, N, -1).to(dt)
+    # other robots known within R_c, counted per egocentric pixel
+    diff = q[:, None, :, :] - q[:, :, None, :]  # (B, i, k, 2): q_k - q_i
+    known = torch.linalg.vector_norm(diff, dim=-1) <= c.comm_radius
+    known &= ~torch.eye(N, dtype=torch.bool, device=dev)
+    ij = torch.floor((diff + lay.ego_extent) / lay.resolution).to(torch.int64)
+    ok = known & ((ij >= 0) & (ij < P_)).all(dim=-1)
+    pix = torch.where(ok, ij[..., 0] * P_ + ij[..., 1], torch.zeros_like(ij[..., 0]))
+    rob = torch.zeros((B, N, P_ * P_), dtype=dt, device=dev)
+    rob.scatter_add_(2, pix, ok.to(dt))
+    out[..., lay["ego_robots"].slice] = rob
+    gx, gy = spec.global_shape
+    sx, sy = c.width / gx, c.height / gy
+    gx0 = (torch.arange(gx, device=dev, dtype=dt) * sx).expand(B, N, gx)
+    gy0 = (torch.arange(gy, device=dev, dtype=dt) * sy).expand(B, N, gy)
+    for name, grid, occ in (("global_targets", spec.target, P), ("global_hazards", spec.hazard, R)):
+        out[..., lay[name].slice] = spread(grid, occ, gx0, gx0 + sx, gy0, gy0 + sy,
+                                           grid.shape[0], grid.shape[1])
+    st = out[..., lay["state"].slice]
+    st[..., 0] = q[..., 0] / c.width
+    st[..., 1] = q[..., 1] / c.height
+    tt = t.to(dt)[:, None]
+    st[..., 2] = tt.expand(B, N) / c.max_cycles
+    st[..., 3] = (tt - birth.to(dt)) / c.max_cycles
+    res = out.to(out_dtype)
+    return torch.clamp(res, 0.0, spec.obs_high)

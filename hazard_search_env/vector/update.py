@@ -1,0 +1,124 @@
+"""The factored belief's batch update (the module docstring of :mod:`.factored`) on many
+beliefs at once, stored flat as ``(nodes, cells)``.
+
+* **No-event readings** (``z = 0`` of a working robot, ``f = 0``): per node and cell the product
+  of ``1 - v`` over the batch's no-event readings (a sum of ``log1p(-v)``), then
+  ``p' = p b / (1 - p + p b)``, exact and order-free.
+* **Events** (``z = 1``, ``f = 1``): in groups of :data:`.factored.EVENT_GROUP` consecutive
+  events of a node's batch in key order, the exact marginals of
+  ``prod_j Bern(p_j) prod_i (1 - c prod_j (1 - v_ij)^{x_j})`` by the expansion over the ``2^g``
+  subsets of the group (:func:`.factored._joint_events`), a group whose signed sum cancels
+  (``Z < 1e-8 sum |terms|``) split in halves, one after the other.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from ..factored import EVENT_GROUP
+from .spec import GridSpec
+
+__all__ = ["quiet_update", "event_update"]
+
+
+def quiet_update(belief: torch.Tensor, scratch: torch.Tensor, node: torch.Tensor,
+                 cells: torch.Tensor, values: torch.Tensor) -> None:
+    """Apply no-event readings in place: reading ``k`` of node ``node[k]`` with window
+    ``cells[k]`` (``-1`` outside) and values ``values[k]``.
+
+    ``belief`` is ``(nodes, m)``; ``scratch`` a zero ``(nodes * m,)`` buffer, left zero.
+    """
+    if node.numel() == 0:
+        return
+    m = belief.shape[1]
+    ok = (cells >= 0) & (values > 0.0)
+    flat = (node[:, None] * m + cells)[ok]
+    scratch.index_add_(0, flat, torch.log1p(-values[ok]))
+    b = torch.exp(scratch[flat])
+    view = belief.view(-1)
+    pj = view[flat]
+    view[flat] = pj * b / (1.0 - pj + pj * b)
+    scratch[flat] = 0.0
+
+
+_SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 << g)],
+                            dtype=torch.float64) for g in range(1, EVENT_GROUP + 1)}
+
+
+def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.Tensor,
+           iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float) -> None:
+    """Groups of exactly ``g`` events: ``node (G,)``, windows ``ix0, iy0 (G, g)``,
+    ``cells, vals (G, g, w)``; in place (:func:`.factored._joint_events`)."""
+    G, g, w = cells.shape
+    if G == 0:
+        return
+    wx, wy = grid.window
+    ny = grid.shape[1]
+    dt = belief.dtype
+    ent = cells.reshape(G, g * w)  # every window entry of the group
+    lx = torch.div(ent, ny, rounding_mode="floor")
+    ly = ent - lx * ny
+    ox = lx[:, None, :] - ix0[:, :, None]  # (G, g, g*w): offset in event k's window
+    oy = ly[:, None, :] - iy0[:, :, None]
+    inside = (ox >= 0) & (ox < wx) & (oy >= 0) & (oy < wy) & (ent >= 0)[:, None, :]
+    pos = torch.where(inside, ox * wy + oy, torch.zeros_like(ox))
+    v = torch.gather(vals, 2, pos)
+    v = torch.where(inside, v, torch.zeros_like(v))
+    has = v > 0.0
+    logb = torch.where(has, torch.log1p(-v), torch.zeros_like(v))  # (G, g, g*w)
+    label = has.any(dim=1)  # the cell is one of the group's labels
+    src = torch.arange(g, device=cells.device).repeat_interleave(w)  # event of each entry
+    earlier = torch.arange(g, device=cells.device)[:, None] < src[None, :]  # (g, g*w)
+    dup = (inside & earlier[None]).any(dim=1)
+    rep = label & ~dup  # one entry per label
+    sub = _SUBSETS[g].to(device=cells.device, dtype=dt)  # (2^g, g)
+    log_big_b = torch.matmul(sub, logb)  # (G, 2^g, g*w)
+    flat = node[:, None] * belief.shape[1] + torch.clamp(ent, min=0)
+    pj = belief.view(-1)[flat]  # (G, g*w)
+    big_b = torch.exp(log_big_b)
+    t = torch.log1p(-pj[:, None, :] * (1.0 - big_b))
+    t = torch.where(rep[:, None, :], t, torch.zeros_like(t))
+    size = sub.sum(dim=1)
+    coef = (-1.0) ** size * c ** size * torch.exp(t.sum(dim=2))  # (G, 2^g)
+    z = coef.sum(dim=1)
+    split = (z < 1e-8 * coef.abs().sum(dim=1)) if g > 1 else torch.zeros_like(z, dtype=bool)
+    num = torch.einsum("gs,gse->ge", coef, torch.exp(log_big_b - t))
+    new = torch.clamp(pj * num / z[:, None], 0.0, 1.0)
+    write = rep & ~split[:, None]
+    belief.view(-1)[flat[write]] = new[write]
+    if bool(split.any()):
+        k = torch.nonzero(split).reshape(-1)
+        half = g // 2
+        for sl in (slice(0, half), slice(half, g)):
+            _joint(belief, grid, node[k], ix0[k, sl], iy0[k, sl], cells[k, sl], vals[k, sl], c)
+
+
+def event_update(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.Tensor,
+                 iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float) -> None:
+    """Apply event readings in place, ``node (K,)`` sorted so that each node's events are
+    consecutive and in key order; windows ``ix0, iy0 (K,)``, ``cells, vals (K, w)``.
+
+    Round ``r`` applies every node's ``r``-th group of :data:`EVENT_GROUP` events; within a
+    round, groups are bucketed by their size ``g`` (``2^g`` subsets each).
+    """
+    K = node.numel()
+    if K == 0:
+        return
+    new_node = torch.ones(K, dtype=torch.bool, device=node.device)
+    new_node[1:] = node[1:] != node[:-1]
+    start = torch.cummax(torch.where(new_node, torch.arange(K, device=node.device),
+                                     torch.zeros_like(node)), dim=0).values
+    rank = torch.arange(K, device=node.device) - start
+    _, inverse, counts = torch.unique_consecutive(node, return_inverse=True, return_counts=True)
+    n_here = counts[inverse]
+    group = torch.div(rank, EVENT_GROUP, rounding_mode="floor")
+    gsize = torch.clamp(n_here - group * EVENT_GROUP, max=EVENT_GROUP)
+    first = (rank % EVENT_GROUP) == 0
+    n_rounds = int(group.max()) + 1
+    for rnd in range(n_rounds):
+        for g in range(1, EVENT_GROUP + 1):
+            heads = torch.nonzero(first & (group == rnd) & (gsize == g)).reshape(-1)
+            if heads.numel() == 0:
+                continue
+            idx = heads[:, None] + torch.arange(g, device=node.device)[None, :]
+            _joint(belief, grid, node[heads], ix0[idx], iy0[idx], cells[idx], vals[idx], c)
