@@ -233,7 +233,7 @@ class VecHazardSearchEnv:
         self.t += 1
         t = self.t
         # move
-        norm = torch.clamp(torch.linalg.vector_norm(a, dim=-1, keepdim=True), min=1.0)
+        norm = torch.clamp(torch.sqrt((a * a).sum(-1, keepdim=True)), min=1.0)
         q = self.q + c.step_size * a / norm
         q = torch.stack([q[..., 0].clamp(0.0, c.width), q[..., 1].clamp(0.0, c.height)], -1)
         self.q = q
