@@ -54,7 +54,7 @@ def make_vec(num_envs: int, scenario: str = "paper", *, device: str | torch.devi
     an explicit ``belief="exact"`` raises ``ValueError``.  Env options (``metrics``,
     ``obs_dtype``, ``full_infos``) may be passed among the overrides.
     """
-    opts = {k: overrides.pop(k) for k in ("metrics", "obs_dtype", "full_infos")
+    opts = {k: overrides.pop(k) for k in ("metrics", "obs_dtype", "full_infos", "autoreset")
             if k in overrides}
     if "belief" in overrides and overrides["belief"] != "factored":
         raise ValueError(f"belief must be 'factored' in the batched simulator, got "
@@ -85,6 +85,9 @@ class VecHazardSearchEnv:
         Observations' dtype (``torch.float32``, the single env's; ``float64`` skips the cast).
     full_infos : bool
         Also report every robot's entropy and expected number of targets each step.
+    autoreset : bool
+        Reset environments that end inside ``step`` (default); ``False`` leaves that to the
+        caller (``reset_at``), as TorchRL's collectors do.
 
     Attributes (tensors, environment index first)
     ----------
@@ -98,7 +101,7 @@ class VecHazardSearchEnv:
     def __init__(self, config: HazardSearchConfig, num_envs: int, *,
                  device: str | torch.device = "cpu", dtype: torch.dtype = torch.float64,
                  metrics: str = "end", obs_dtype: torch.dtype = torch.float32,
-                 full_infos: bool = False) -> None:
+                 full_infos: bool = False, autoreset: bool = True) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
                 or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -112,6 +115,7 @@ class VecHazardSearchEnv:
         self.n_robots = N = config.n_robots
         self.device, self.dtype = spec.device, dtype
         self.metrics, self.obs_dtype, self.full_infos = metrics, obs_dtype, bool(full_infos)
+        self.autoreset = bool(autoreset)
         self.observation_layout = spec.layout
         self.obs_dim = spec.layout.size
         self.rule = InformationRule(config.p_fp, config.p_f, spec.device, dtype)
@@ -279,7 +283,7 @@ class VecHazardSearchEnv:
         obs = self._observe()
         done = truncated | terminated
         infos = self._infos(done)
-        if bool(done.any()):
+        if self.autoreset and bool(done.any()):
             infos["final_observation"] = obs.clone()
             infos["_final_observation"] = done.clone()
             obs = self.reset_at(done)
