@@ -43,7 +43,7 @@ def test_shapes_and_auto_reset_keep_the_final_observation():
     env = make_vec(3, "paper", seed=1, max_cycles=4)
     obs, info = env.reset(seed=1)
     assert obs.shape == (3, 4, env.observation_layout.size) and obs.dtype == torch.float32
-    for k in range(4):
+    for _k in range(4):
         obs, r, term, trunc, info = env.step(np.full((3, 4, 2), 0.7))
         assert r.shape == (3, 4) and term.shape == trunc.shape == (3,)
     assert bool(trunc.all()) and bool(info["_final_observation"].all())

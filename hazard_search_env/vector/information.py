@@ -113,7 +113,10 @@ def _cond_entropy(rule: InformationRule, p, lg, w, env_of_row, s_mb, w_mb, P):
     L = torch.log(lam)
     s_rows = s_mb[env_of_row]  # (R, K)
     wmb = w_mb[env_of_row] * torch.exp(-s_rows * L[:, None])
-    e_mb = _moments(p.to(rule.cdtype), torch.exp((-s_rows)[:, :, None] * lg[:, None, :]))
+    # (1 - mu)^{-s} = (1 - mu)^{1 + sigma} e^{-i tau log(1 - mu)} (real exp, cos, sin)
+    mag = torch.exp((1.0 + fm._MB_SIGMA) * lg)[:, None, :]
+    ang = s_rows.imag[:, :, None] * lg[:, None, :]
+    e_mb = _moments(p.to(rule.cdtype), torch.complex(mag * torch.cos(ang), -mag * torch.sin(ang)))
     f1 = 1.0 - p + p * b
     ealog = torch.prod(f1, dim=-1) * (p * b * lg / f1).sum(-1)
     e1 = e_int[:, 0]
@@ -143,6 +146,14 @@ def reading_information(rule: InformationRule, p: torch.Tensor, mu: torch.Tensor
     0 where padded) and ``r, alpha (E, N, K)`` (hazard window, eq. 7): ``(E, N)`` nats."""
     E, N, W = p.shape
     c = rule.c
+    # only the cells a reading sees matter (a factor 1 otherwise): keep those, cut to the
+    # longest row (one host read of that length)
+    nz = mu > 0.0
+    k = max(int(nz.sum(dim=-1).max()), 1) if nz.numel() else 1
+    if k < W:
+        order = torch.argsort((~nz).to(torch.int8), dim=-1, stable=True)[..., :k]
+        p, mu = torch.gather(p, -1, order), torch.gather(mu, -1, order)
+        W = k
     w = (1.0 - rule.p_f) * torch.prod(1.0 - r * alpha, dim=-1)  # (E, N)
     lg = torch.clamp(torch.log1p(-mu), min=fm._LOG_FLOOR)
     q0 = 1.0 - w

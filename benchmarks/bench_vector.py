@@ -1,0 +1,123 @@
+"""Batched simulator against the single ParallelEnv (and VMAS ``discovery`` if installed).
+
+One process, one thread, CPU time (``time.process_time``), the configurations interleaved
+(round-robin, best of ``--repeats`` rounds).  Reports env-steps/s, agent-steps/s and memory per
+environment (the simulator's tensors, ``VecHazardSearchEnv`` state) at each ``num_envs``.
+
+    OMP_NUM_THREADS=1 python benchmarks/bench_vector.py [--steps 5] [--repeats 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from hazard_search_env.env import HazardSearchParallelEnv  # noqa: E402
+from hazard_search_env.vector import make_vec  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+def _state_bytes(env) -> int:
+    return sum(v.element_size() * v.numel() for v in vars(env).values()
+               if isinstance(v, torch.Tensor))
+
+
+class VecCase:
+    def __init__(self, scenario, num_envs, dtype=torch.float64):
+        self.name = f"vector {scenario} x{num_envs}" + (" f32" if dtype == torch.float32 else "")
+        self.env = make_vec(num_envs, scenario, seed=1, metrics="never", dtype=dtype)
+        self.n, self.E = self.env.n_robots, num_envs
+        self.gen = torch.Generator().manual_seed(0)
+
+    def step(self):
+        a = torch.rand((self.E, self.n, 2), generator=self.gen) * 2 - 1
+        self.env.step(a)
+
+    def mem_per_env(self):
+        return _state_bytes(self.env) / self.E
+
+
+class SingleCase:
+    def __init__(self, scenario):
+        self.name = f"ParallelEnv {scenario}"
+        kw = {"belief": "factored"} if scenario == "paper" else {}
+        self.env = HazardSearchParallelEnv(scenario=scenario, **kw)
+        self.env.reset(seed=1)
+        self.n, self.E = self.env.config.n_robots, 1
+        self.rng = np.random.default_rng(0)
+
+    def step(self):
+        if not self.env.agents:
+            self.env.reset()
+        self.env.step({a: self.rng.uniform(-1, 1, 2) for a in self.env.agents})
+
+    def mem_per_env(self):
+        return float("nan")
+
+
+class VmasCase:
+    def __init__(self, n_agents, num_envs):
+        import vmas
+
+        self.name = f"VMAS discovery {n_agents} agents x{num_envs}"
+        self.env = vmas.make_env("discovery", num_envs=num_envs, device="cpu",
+                                 n_agents=n_agents, n_targets=20 if n_agents == 32 else 4,
+                                 continuous_actions=True, seed=0)
+        self.env.reset()
+        self.n, self.E = n_agents, num_envs
+
+    def step(self):
+        acts = [torch.rand((self.E, 2)) * 2 - 1 for _ in range(self.n)]
+        self.env.step(acts)
+
+    def mem_per_env(self):
+        return float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--sizes", default="1,16,64,256")
+    ap.add_argument("--scenarios", default="paper,large")
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    cases = []
+    try:
+        import vmas  # noqa: F401
+        have_vmas = True
+    except ImportError:
+        have_vmas = False
+    for sc in args.scenarios.split(","):
+        cases.append(SingleCase(sc))
+        for e in sizes + ([1024] if sc == "paper" and 256 in sizes else []):
+            cases.append(VecCase(sc, e))
+            if have_vmas:
+                cases.append(VmasCase(4 if sc == "paper" else 32, e))
+        if 256 in sizes:
+            cases.append(VecCase(sc, 256, torch.float32))
+    for c in cases:  # warm-up
+        c.step()
+    best = {c.name: float("inf") for c in cases}
+    for _ in range(args.repeats):
+        for c in cases:
+            t0 = time.process_time()
+            for _ in range(args.steps):
+                c.step()
+            best[c.name] = min(best[c.name], (time.process_time() - t0) / args.steps)
+    print(f"{'case':42s} {'env-steps/s':>12s} {'agent-steps/s':>14s} {'MB/env':>8s}")
+    for c in cases:
+        s = best[c.name]
+        print(f"{c.name:42s} {c.E / s:12.1f} {c.E * c.n / s:14.1f} "
+              f"{c.mem_per_env() / 2**20:8.2f}")
+
+
+if __name__ == "__main__":
+    main()
