@@ -18,7 +18,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from hazard_search_env.env import HazardSearchParallelEnv  # noqa: E402
+from hazard_search_env.env.parallel import HazardSearchParallelEnv  # noqa: E402
 from hazard_search_env.vector import make_vec  # noqa: E402
 
 torch.set_num_threads(1)

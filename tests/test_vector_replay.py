@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from hazard_search_env.env import HazardSearchParallelEnv
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 from hazard_search_env.vector import make_vec
 
 torch.set_num_threads(1)

@@ -9,6 +9,6 @@ draws), :mod:`.truth` (targets, hazards, sensing), :mod:`.rows` (eqs. 7-8 on win
 :mod:`.bridge` (views for ``agents/``), :mod:`.torchrl_env` and :mod:`.sb3_env` (adapters).
 """
 
-from .env import VecHazardSearchEnv, make_vec
+from hazard_search_env.vector.env import VecHazardSearchEnv, make_vec
 
 __all__ = ["VecHazardSearchEnv", "make_vec"]

@@ -28,17 +28,20 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..config import HazardSearchConfig
-from ..factored import EVENT_GROUP, prior_mean  # noqa: F401  (EVENT_GROUP: documented above)
-from .comms import disk, replace, route
-from .information import InformationRule, reading_information
-from .metrics import episode_metrics
-from .observe import observe
-from .random import PURPOSE, uniform
-from .rows import local_rows
-from .spec import VecSpec
-from .truth import draw_truth, sense, starts
-from .update import event_update, quiet_update
+from hazard_search_env.beliefs.factored.belief import (  # noqa: F401  (EVENT_GROUP: documented)
+    EVENT_GROUP,
+    prior_mean,
+)
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.vector.comms import disk, replace, route
+from hazard_search_env.vector.information import InformationRule, reading_information
+from hazard_search_env.vector.metrics import episode_metrics
+from hazard_search_env.vector.observe import observe
+from hazard_search_env.vector.random import PURPOSE, uniform
+from hazard_search_env.vector.rows import local_rows
+from hazard_search_env.vector.spec import VecSpec
+from hazard_search_env.vector.truth import draw_truth, sense, starts
+from hazard_search_env.vector.update import event_update, quiet_update
 
 __all__ = ["VecHazardSearchEnv", "make_vec"]
 

@@ -20,7 +20,9 @@ import math
 import numpy as np
 import torch
 
-from .. import factored_mi as fm
+from hazard_search_env.beliefs.factored import information as fm
+from hazard_search_env.beliefs.factored import quadrature as quad
+from hazard_search_env.beliefs.factored.subsets import LOG_FLOOR
 
 __all__ = ["InformationRule", "reading_information"]
 
@@ -35,29 +37,29 @@ class InformationRule:
         self.c, self.p_f = c, p_f
         self.dtype = dtype
         self.cdtype = torch.complex128 if dtype == torch.float64 else torch.complex64
-        kk = fm._INT_K
+        kk = quad.INT_K
         ck = c ** kk
-        k_ap = fm._AP_K
+        k_ap = quad.AP_K
         k2 = kk[1:k_ap - 1]
         wr_int = np.zeros(kk.shape)
         wr_int[1:k_ap - 1] = ck[1:k_ap - 1] / (k2 * (k2 - 1.0))
         wr_int[k_ap - 1] = 0.5 * c ** k_ap / (k_ap * (k_ap - 1.0))
-        t, dt = fm._ap_rule(float(c))
+        t, dt = quad.ap_rule(float(c))
         wr_t = dt * c ** t / (t * (t - 1.0))
-        yc = k_ap + 1j * fm._AP_Y
-        wc_y = 2j * fm._AP_YW * c ** yc / (yc * (yc - 1.0))
+        yc = k_ap + 1j * quad.AP_Y
+        wc_y = 2j * quad.AP_YW * c ** yc / (yc * (yc - 1.0))
         f = dict(device=device, dtype=dtype)
         cf = dict(device=device, dtype=self.cdtype)
         self.kk = torch.as_tensor(kk, **f)
         self.wr_int = torch.as_tensor(wr_int, **f)
         self.t = torch.as_tensor(t, **f)
         self.wr_t = torch.as_tensor(wr_t, **f)
-        self.y = torch.as_tensor(fm._AP_Y, **f)
+        self.y = torch.as_tensor(quad.AP_Y, **f)
         self.wc_y = torch.as_tensor(wc_y, **cf)
         # the longest Mellin-Barnes rule any robot can need: lambda <= c (1 - p_f) / p_f
         l_bound = max(math.log(c * (1.0 - p_f) / p_f), 0.0) + 1.0
         p_big = max(8.0 * np.pi, l_bound + 22.0)
-        tmax = 12.0 + fm._MB_SIGMA * l_bound / np.pi
+        tmax = 12.0 + quad.MB_SIGMA * l_bound / np.pi
         self.n_mb = int(math.ceil(tmax / (2.0 * np.pi / p_big))) + 1
         self.device = device
 
@@ -74,8 +76,8 @@ def _xlogx(x: torch.Tensor) -> torch.Tensor:
 
 def _mb_rule(rule: InformationRule, l_max: torch.Tensor):
     """Per environment ``(E,)``: nodes ``s (E, K)``, weights ``(E, K)`` (0 beyond the rule)
-    and the alias period ``P (E,)`` of :func:`.factored_mi._mb_rule`."""
-    sg = fm._MB_SIGMA
+    and the alias period ``P (E,)`` of :func:`.quadrature.mb_rule`."""
+    sg = quad.MB_SIGMA
     pi = math.pi
     P = torch.clamp(l_max + 22.0, min=8.0 * pi)
     h = 2.0 * pi / P
@@ -91,7 +93,8 @@ def _mb_rule(rule: InformationRule, l_max: torch.Tensor):
 
 
 def _cond_entropy(rule: InformationRule, p, lg, w, env_of_row, s_mb, w_mb, P):
-    """``H[z_i | X]`` per row (:func:`.factored_mi._cond_entropy` without gradients)."""
+    """``H[z_i | X]`` per row (the factored belief's conditional entropy, ``_cond_entropy`` of
+    :mod:`~hazard_search_env.beliefs.factored.information`, without gradients)."""
     c = rule.c
     b = torch.exp(lg)
     # integer exponents 1..8 by repeated multiplication of (1 - mu)
@@ -105,7 +108,7 @@ def _cond_entropy(rule: InformationRule, p, lg, w, env_of_row, s_mb, w_mb, P):
     e_y = _moments(p.to(rule.cdtype), torch.complex(b8 * torch.cos(ylg), b8 * torch.sin(ylg)))
     q0 = 1.0 - w
     kappa = w * c
-    small = q0 < fm._Q0_FLOOR
+    small = q0 < fm.Q0_FLOOR
     dead = kappa <= 0.0
     one = torch.ones_like(w)
     q0s = torch.where(small, one, q0)
@@ -114,14 +117,14 @@ def _cond_entropy(rule: InformationRule, p, lg, w, env_of_row, s_mb, w_mb, P):
     s_rows = s_mb[env_of_row]  # (R, K)
     wmb = w_mb[env_of_row] * torch.exp(-s_rows * L[:, None])
     # (1 - mu)^{-s} = (1 - mu)^{1 + sigma} e^{-i tau log(1 - mu)} (real exp, cos, sin)
-    mag = torch.exp((1.0 + fm._MB_SIGMA) * lg)[:, None, :]
+    mag = torch.exp((1.0 + quad.MB_SIGMA) * lg)[:, None, :]
     ang = s_rows.imag[:, :, None] * lg[:, None, :]
     e_mb = _moments(p.to(rule.cdtype), torch.complex(mag * torch.cos(ang), -mag * torch.sin(ang)))
     f1 = 1.0 - p + p * b
     ealog = torch.prod(f1, dim=-1) * (p * b * lg / f1).sum(-1)
     e1 = e_int[:, 0]
     S = e_int @ rule.wr_int + e_t @ rule.wr_t + (e_y @ rule.wc_y).real
-    sg = fm._MB_SIGMA
+    sg = quad.MB_SIGMA
     Pr = P[env_of_row]
     g1 = sum(torch.exp(-sg * m * Pr) for m in (1, 2, 3))
     g1m = sum((m * Pr - 1.0) * torch.exp(-sg * m * Pr) for m in (1, 2, 3))
@@ -155,9 +158,9 @@ def reading_information(rule: InformationRule, p: torch.Tensor, mu: torch.Tensor
         p, mu = torch.gather(p, -1, order), torch.gather(mu, -1, order)
         W = k
     w = (1.0 - rule.p_f) * torch.prod(1.0 - r * alpha, dim=-1)  # (E, N)
-    lg = torch.clamp(torch.log1p(-mu), min=fm._LOG_FLOOR)
+    lg = torch.clamp(torch.log1p(-mu), min=LOG_FLOOR)
     q0 = 1.0 - w
-    small = q0 < fm._Q0_FLOOR
+    small = q0 < fm.Q0_FLOOR
     dead = w * c <= 0.0
     q0s = torch.where(small, torch.ones_like(q0), q0)
     lam = torch.where(small | dead, torch.ones_like(w), w * c / q0s)

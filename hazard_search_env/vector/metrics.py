@@ -13,9 +13,9 @@ from types import SimpleNamespace
 import numpy as np
 import torch
 
-from ..factored import FactoredBelief
-from ..grids import RegularGrid
-from ..metrics import ospa_and_gospa
+from hazard_search_env.beliefs.factored.belief import FactoredBelief
+from hazard_search_env.core.grids import RegularGrid
+from hazard_search_env.core.metrics import ospa_and_gospa
 
 __all__ = ["map_positions", "episode_metrics"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import torch
 
-from .spec import GridSpec, VecSpec
+from hazard_search_env.vector.spec import GridSpec, VecSpec
 
 __all__ = ["observe", "spread"]
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import torch
 
-from .spec import GridSpec
+from hazard_search_env.vector.spec import GridSpec
 
 __all__ = ["Rows", "local_rows"]
 

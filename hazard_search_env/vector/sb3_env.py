@@ -15,7 +15,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from .env import make_vec
+from hazard_search_env.vector.env import make_vec
 
 __all__ = ["HazardSearchSB3VecEnv"]
 

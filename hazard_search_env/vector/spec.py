@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ..config import HazardSearchConfig
-from ..grids import RegularGrid
-from ..observation import GLOBAL_SHAPE, ObservationLayout
+from hazard_search_env.core.config import HazardSearchConfig
+from hazard_search_env.core.grids import RegularGrid
+from hazard_search_env.env.observation import GLOBAL_SHAPE, ObservationLayout
 
 __all__ = ["GridSpec", "VecSpec", "check_config"]
 

@@ -16,7 +16,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from .env import make_vec
+from hazard_search_env.vector.env import make_vec
 
 __all__ = ["HazardSearchTorchRLEnv"]
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..world import start_positions
-from .random import PURPOSE, uniform
-from .spec import VecSpec
+from hazard_search_env.core.world import start_positions
+from hazard_search_env.vector.random import PURPOSE, uniform
+from hazard_search_env.vector.spec import VecSpec
 
 __all__ = ["draw_points", "draw_truth", "sense", "starts"]
 

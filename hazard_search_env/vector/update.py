@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import torch
 
-from ..factored import EVENT_GROUP
-from .spec import GridSpec
+from hazard_search_env.beliefs.factored.belief import EVENT_GROUP
+from hazard_search_env.vector.spec import GridSpec
 
 __all__ = ["quiet_update", "event_update"]
 

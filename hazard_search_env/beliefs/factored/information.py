@@ -144,7 +144,7 @@ _MAX_ROBOTS = 6
 TC_MAX_ROBOTS = 2
 #: Largest component :func:`total_correlation` accepts.
 TC_LIMIT_ROBOTS = 3
-_Q0_FLOOR = 1e-13  # below this P(failure) the q0 -> 0 limit is used (error <= q0 (1 + |log q0|))
+Q0_FLOOR = 1e-13  # below this P(failure) the q0 -> 0 limit is used (error <= q0 (1 + |log q0|))
 
 # ---------------------------------------------------------------------------------------------
 # moments E[a^s] = prod_j (1 - p_j + p_j (1 - mu_j)^s) and their derivatives in mu
@@ -223,7 +223,7 @@ def _cond_entropy(p, lg, w, c, grad=False):
     # ---- E[phi(lambda a)] by Mellin-Barnes (weights depend on lambda per robot)
     q0 = 1.0 - w
     kappa = w * c
-    small = q0 < _Q0_FLOOR
+    small = q0 < Q0_FLOOR
     dead = kappa <= 0.0  # the robot never works (or always reads 0): H = 0
     q0s = np.where(small, 1.0, q0)
     lam = np.where(small | dead, 1.0, kappa / q0s)
