@@ -36,12 +36,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
                           "the factored belief against the exact filter on the same readings "
                           "(out/validate_factored/)"),
     "bench": ("benchmarks", "benchmarks: bench env | filters | information | scale | "
-                            "factored_mi | limits (print tables)"),
+                            "factored_mi | limits | vector (print tables)"),
 }
 
 BENCHES = {"env": "benchmarks.bench_env", "filters": "benchmarks.bench_filters",
            "information": "benchmarks.bench_information", "scale": "benchmarks.bench_scale",
-           "factored_mi": "benchmarks.bench_factored_mi", "limits": "benchmarks.bench_limits"}
+           "factored_mi": "benchmarks.bench_factored_mi", "limits": "benchmarks.bench_limits",
+           "vector": "benchmarks.bench_vector"}
 
 
 def usage() -> str:
