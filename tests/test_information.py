@@ -720,13 +720,13 @@ def test_single_robot_information_of_copied_sets_takes_the_projected_path(monkey
     mu = rng.random(16) * (rng.random(16) < 0.4)
     alpha = rng.random(64) * 0.5 * (rng.random(64) < 0.1)
     calls = []
-    real = mi._project_entry
+    real = mi.project_entry
 
     def spy(entry, probs, cells):
         calls.append(entry)
         return real(entry, probs, cells)
 
-    monkeypatch.setattr(mi, "_project_entry", spy)
+    monkeypatch.setattr(mi, "project_entry", spy)
     values = []
     for ts, hs in ((t.sets, h.sets), (t.sets.copy(), h.sets.copy())):
         for check in (True, False):

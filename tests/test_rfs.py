@@ -697,7 +697,7 @@ def _spy_log_sums(monkeypatch):
 
     def spy(sets, tables, init=None, entry=None):
         out = real(sets, tables, init, entry)
-        seen.append(entry if entry is not None else set_enum._canonical_entry(sets,
+        seen.append(entry if entry is not None else set_enum.canonical_entry(sets,
                                                                                tables.shape[1]))
         return out
 
@@ -710,7 +710,7 @@ def test_copied_sets_take_the_canonical_path_bit_for_bit(monkeypatch, m, k):
     seen = _spy_log_sums(monkeypatch)
     rng = np.random.default_rng(m + k)
     sets = rfs.enumerate_sets(m, k)
-    entry = set_enum._enumeration(m, k)
+    entry = set_enum.get_enumeration(m, k)
     mu = rng.uniform(0.0, 0.9, (3, m)) * (rng.random((3, m)) < 0.5)
     z = np.array([1, 0, 1])
     alive = np.array([True, True, False])
@@ -767,7 +767,7 @@ def test_projection_row_maps_live_on_the_enumeration():
     rng = np.random.default_rng(15)
     d = RFSDistribution.uniform_prior(10, 3)
     d.update(rng.random(d.n_sets) + 0.01)
-    entry = set_enum._enumeration(10, 3)
+    entry = set_enum.get_enumeration(10, 3)
     assert d._entry is entry
     cells = np.array([0, 3, 4, 9])
     idx = d.projection_index(cells)
@@ -782,7 +782,7 @@ def test_projection_row_maps_live_on_the_enumeration():
     assert probs.tobytes() == d.project(cells).probs.tobytes()
     assert entry.nbytes >= idx.nbytes + entry.sets.nbytes  # counted in the LRU budget
     # bounded, first in first out
-    fresh = set_enum._Enumeration(*(getattr(entry, f) for f in ("m", "k", "sets", "offsets",
+    fresh = set_enum.Enumeration(*(getattr(entry, f) for f in ("m", "k", "sets", "offsets",
                                                                   "sizes", "plan")))
     assert not fresh.projections
     (field,) = [f for f in dataclasses.fields(fresh) if f.name == "projections"]

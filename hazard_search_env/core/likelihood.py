@@ -41,7 +41,7 @@ from hazard_search_env.core.models import (
     cell_average,
     cell_average_and_gradient,
 )
-from hazard_search_env.core.sets import _as_sets, _canonical_entry, _cells_for, _Enumeration
+from hazard_search_env.core.sets import Enumeration, as_sets, canonical_entry, cells_for
 
 __all__ = [
     "BinaryModel",
@@ -129,7 +129,7 @@ class BinaryModel:
         check : bool
             Validate the arguments (default).
         """
-        return _joint(sets, probs, outcomes, self.leak, log=log, check=check,
+        return joint_leak_likelihood(sets, probs, outcomes, self.leak, log=log, check=check,
                       names=("probs", "outcomes", "leak"))
 
     def event_probability(self, q, points) -> np.ndarray:
@@ -184,12 +184,12 @@ _GATHER_PER_PLAN_STEP = 200
 
 
 def _log_sums(sets: np.ndarray, tables: np.ndarray, init: np.ndarray | None = None,
-              entry: _Enumeration | None = None) -> np.ndarray:
+              entry: Enumeration | None = None) -> np.ndarray:
     """``out[c, r] = init[c] + sum_{j in sets[r]} tables[c, j]``, shape ``(C, S)``.
 
     On a canonical ``sets`` array (equal by value to ``enumerate_sets(m, k)``, ``m`` the number
     of columns of ``tables``; ``entry`` is its enumeration when the caller knows it) the sums
-    follow the recursive structure of the enumeration (``_Enumeration.plan``): about ``m k``
+    follow the recursive structure of the enumeration (``Enumeration.plan``): about ``m k``
     contiguous slice additions that touch every output once, with no gather.  That costs one
     numpy call per slice, so where the gather is cheaper (few sets, e.g. the 8 x 8 hazard grid
     at ``k = 2``) the label columns are gathered instead, last label first: the plan adds
@@ -199,7 +199,7 @@ def _log_sums(sets: np.ndarray, tables: np.ndarray, init: np.ndarray | None = No
     n_col, m = tables.shape
     init = np.zeros(n_col) if init is None else init
     if entry is None:
-        entry = _canonical_entry(sets, m)
+        entry = canonical_entry(sets, m)
     out = np.empty((n_col, sets.shape[0]), dtype=np.float64)
     if entry is not None:
         if sets.size * n_col > _GATHER_PER_PLAN_STEP * len(entry.plan):
@@ -255,20 +255,20 @@ def _check_binary(name: str, value, n: int | None = None) -> np.ndarray:
     return out
 
 
-def _resolve_sets(sets, m: int, names) -> tuple[np.ndarray, _Enumeration | None]:
+def _resolve_sets(sets, m: int, names) -> tuple[np.ndarray, Enumeration | None]:
     """``(arr, entry)``: ``sets`` as an integer array and its enumeration when it is canonical
     for ``m`` cells (by value).  A canonical enumeration of another number of cells raises."""
     sets_name, probs_name, _ = names
-    entry = _canonical_entry(sets, m)
+    entry = canonical_entry(sets, m)
     if entry is not None:
         return sets, entry
-    arr = _as_sets(sets_name, sets)
+    arr = as_sets(sets_name, sets)
     if arr is not sets:
-        entry = _canonical_entry(arr, m)
+        entry = canonical_entry(arr, m)
         if entry is not None:
             return arr, entry
-    other = _cells_for(arr.shape[0], arr.shape[1])
-    if other is not None and other != m and _canonical_entry(arr, other) is not None:
+    other = cells_for(arr.shape[0], arr.shape[1])
+    if other is not None and other != m and canonical_entry(arr, other) is not None:
         raise ValueError(
             f"{probs_name} has {m} cells (columns) but {sets_name} enumerates {other} cells"
         )
@@ -373,7 +373,8 @@ def _unit_rows(name: str, probs) -> np.ndarray:
     return p
 
 
-def _joint(sets, probs, outcomes, leak, *, log, check, names, entry=None) -> np.ndarray:
+def joint_leak_likelihood(sets, probs, outcomes, leak, *, log, check, names, entry=None
+                          ) -> np.ndarray:
     """The likelihood of many readings of one model: the core of every function here.
 
     ``names`` = ``(probs, outcomes, leak)`` argument names for the error messages.
@@ -383,17 +384,17 @@ def _joint(sets, probs, outcomes, leak, *, log, check, names, entry=None) -> np.
     return _combine(log_zero, ones, n_rows, log)
 
 
-def _detection(sets, mu, z, p_fp, alive=None, *, log=False, check=True, entry=None):
+def detection_batch_likelihood(sets, mu, z, p_fp, alive=None, *, log=False, check=True, entry=None):
     """:func:`joint_detection_likelihood`; ``entry`` is the enumeration of ``sets`` if known."""
     if not check and alive is not None:
         raise ValueError("check=False requires alive=None (every robot alive)")
     if alive is None:
-        return _joint(sets, mu, z, p_fp, log=log, check=check, names=("mu", "z", "p_fp"),
-                      entry=entry)
+        return joint_leak_likelihood(sets, mu, z, p_fp, log=log, check=check,
+                                     names=("mu", "z", "p_fp"), entry=entry)
     mu_a, z_a, pfp, alive_a = _prep_joint(mu, z, p_fp, alive, ("mu", "z", "p_fp", "alive"))
     if np.any(z_a & ~alive_a):
         raise ValueError("z must be 0 for failed robots (alive=False): P(z=1 | f=1) = 0")
-    return _joint(sets, mu_a[alive_a], z_a[alive_a], pfp, log=log, check=False,
+    return joint_leak_likelihood(sets, mu_a[alive_a], z_a[alive_a], pfp, log=log, check=False,
                   names=("mu", "z", "p_fp"), entry=entry)
 
 
@@ -443,7 +444,7 @@ def joint_detection_likelihood(
         ``(S,)`` likelihood (or log-likelihood).  All non-detections are summed in log space
         into one table, each detection is ``-expm1(log1p(-p_fp) + sum_j log1p(-mu_ij))``.
     """
-    return _detection(sets, mu, z, p_fp, alive, log=log, check=check)
+    return detection_batch_likelihood(sets, mu, z, p_fp, alive, log=log, check=check)
 
 
 def joint_survival_likelihood(
@@ -476,7 +477,8 @@ def joint_survival_likelihood(
     numpy.ndarray
         ``(S,)`` likelihood (or log-likelihood).
     """
-    return _joint(sets, alpha, f, p_f, log=log, check=check, names=("alpha", "f", "p_f"))
+    return joint_leak_likelihood(sets, alpha, f, p_f, log=log, check=check,
+                                 names=("alpha", "f", "p_f"))
 
 
 def detection_likelihood(sets, mu_i, z_i, p_fp: float, *, log: bool = False) -> np.ndarray:

@@ -48,7 +48,7 @@ __all__ = [
 # ---------------------------------------------------------------------------------------------
 
 
-def _as_count(name: str, value) -> int:
+def as_count(name: str, value) -> int:
     """Return ``value`` as a non-negative ``int``, raising ``ValueError`` naming ``name``."""
     if isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
@@ -63,8 +63,8 @@ def n_sets(n_cells: int, max_size: int) -> int:
 
     ``S = sum_{j=0}^{max_size} C(n_cells, j)``.
     """
-    m = _as_count("n_cells", n_cells)
-    k = _as_count("max_size", max_size)
+    m = as_count("n_cells", n_cells)
+    k = as_count("max_size", max_size)
     return sum(comb(m, j) for j in range(k + 1))
 
 
@@ -73,7 +73,7 @@ def size_offsets(n_cells: int, max_size: int) -> np.ndarray:
 
     Sets of size ``s`` occupy rows ``offsets[s]:offsets[s + 1]`` of :func:`enumerate_sets`.
     """
-    return _enumeration(_as_count("n_cells", n_cells), _as_count("max_size", max_size)).offsets
+    return get_enumeration(as_count("n_cells", n_cells), as_count("max_size", max_size)).offsets
 
 
 # Row maps of an enumeration's projections (eq. 13) are kept on the enumeration, first in,
@@ -83,7 +83,7 @@ PROJECTIONS_MAX_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True)
-class _Enumeration:
+class Enumeration:
     """Canonical enumeration of ``(m, k)`` and its recursive structure.
 
     In canonical order the sets of size ``d`` are, for each first label ``a = 0..m-1``, ``{a}``
@@ -173,13 +173,13 @@ class _Enumeration:
 # memo only saves time and never changes a result.  A strong LRU bounded in bytes, plus a weak
 # map that returns the same object for as long as any distribution holds it (so a live
 # distribution's ``sets`` stays the cached array after an LRU eviction, which keeps the
-# by-value canonical test of :func:`_canonical_entry` at its free identity shortcut).
+# by-value canonical test of :func:`canonical_entry` at its free identity shortcut).
 _CACHE: OrderedDict = OrderedDict()
 CACHE_MAX_BYTES = 256 * 2**20
 _ALIVE_BY_KEY: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 
 
-def _enumeration(m: int, k: int) -> _Enumeration:
+def get_enumeration(m: int, k: int) -> Enumeration:
     """Return the cached canonical enumeration of ``(m, k)``, building it if needed."""
     key = (m, k)
     hit = _CACHE.get(key)
@@ -211,13 +211,13 @@ def _enumeration(m: int, k: int) -> _Enumeration:
     sizes = np.repeat(np.arange(k + 1, dtype=np.intp), sizes_count)
     for arr in (sets, sizes, offsets):
         arr.setflags(write=False)
-    entry = _Enumeration(m, k, sets, offsets, sizes, tuple(plan))
+    entry = Enumeration(m, k, sets, offsets, sizes, tuple(plan))
     _ALIVE_BY_KEY[key] = entry
     _remember(entry)
     return entry
 
 
-def _remember(entry: _Enumeration) -> None:
+def _remember(entry: Enumeration) -> None:
     """Put ``entry`` in the LRU cache and evict the oldest entries beyond the byte budget."""
     _CACHE[(entry.m, entry.k)] = entry
     _CACHE.move_to_end((entry.m, entry.k))
@@ -234,7 +234,7 @@ def _count(m: int, k: int) -> int:
 
 
 @lru_cache(maxsize=1024)
-def _cells_for(n_rows: int, k: int) -> int | None:
+def cells_for(n_rows: int, k: int) -> int | None:
     """The number of cells ``m`` with ``n_sets(m, k) == n_rows``, or ``None``.
 
     Unique for ``k >= 1`` (``n_sets`` grows strictly with ``m``, and ``n_sets(m, k) >= m + 1``
@@ -253,7 +253,7 @@ def _cells_for(n_rows: int, k: int) -> int | None:
     return lo if sum(comb(lo, j) for j in range(k + 1)) == n_rows else None
 
 
-def _canonical_entry(sets, n_cells: int) -> _Enumeration | None:
+def canonical_entry(sets, n_cells: int) -> Enumeration | None:
     """The enumeration of ``(n_cells, k)`` if ``sets`` equals it by value, else ``None``.
 
     ``sets`` is canonical iff it *is* the cached array (free) or it is an integer array of the
@@ -271,7 +271,7 @@ def _canonical_entry(sets, n_cells: int) -> _Enumeration | None:
     if sets.dtype.kind not in "iu" or sets.shape[0] != _count(*key):
         return None
     if entry is None:
-        entry = _enumeration(*key)
+        entry = get_enumeration(*key)
     return entry if np.array_equal(sets, entry.sets) else None
 
 
@@ -292,7 +292,7 @@ def enumerate_sets(n_cells: int, max_size: int) -> np.ndarray:
         size, then lexicographically; labels ascend within a row; ``-1`` pads at the end.  The
         array is cached, shared and **read-only**; copy it before modifying.
     """
-    return _enumeration(_as_count("n_cells", n_cells), _as_count("max_size", max_size)).sets
+    return get_enumeration(as_count("n_cells", n_cells), as_count("max_size", max_size)).sets
 
 
 def _binomial_table(m: int, k: int) -> np.ndarray:
@@ -304,7 +304,7 @@ def _binomial_table(m: int, k: int) -> np.ndarray:
     return table
 
 
-def _check_rows(name: str, sets: np.ndarray, n_cells: int) -> None:
+def check_rows(name: str, sets: np.ndarray, n_cells: int) -> None:
     """Raise unless every row is ascending labels in ``[0, n_cells)`` followed by ``-1``."""
     if sets.size == 0:
         return
@@ -320,7 +320,7 @@ def _check_rows(name: str, sets: np.ndarray, n_cells: int) -> None:
         raise ValueError(f"{name}: labels must be strictly ascending within a row (no repeats)")
 
 
-def _as_sets(name: str, sets, max_size: int | None = None) -> np.ndarray:
+def as_sets(name: str, sets, max_size: int | None = None) -> np.ndarray:
     """Return ``sets`` as a 2-D ``intp`` array, raising ``ValueError`` naming ``name``."""
     arr = np.asarray(sets)
     if arr.ndim != 2:
@@ -353,12 +353,12 @@ def set_index(sets, n_cells: int, max_size: int, *, check: bool = True) -> np.nd
     numpy.ndarray
         ``(N,)`` ``intp`` indices, so that ``enumerate_sets(m, k)[set_index(rows, m, k)] == rows``.
     """
-    m = _as_count("n_cells", n_cells)
-    k = _as_count("max_size", max_size)
-    arr = _as_sets("sets", sets, k)
+    m = as_count("n_cells", n_cells)
+    k = as_count("max_size", max_size)
+    arr = as_sets("sets", sets, k)
     if check:
-        _check_rows("sets", arr, m)
-    entry = _enumeration(m, k)
+        check_rows("sets", arr, m)
+    entry = get_enumeration(m, k)
     binom = _binomial_table(m, k)
     valid = arr >= 0
     size = np.count_nonzero(valid, axis=1)
@@ -388,7 +388,7 @@ def _canonical_rows(rows: np.ndarray, big: int, *, dedup: bool) -> np.ndarray:
     return r
 
 
-def _remap_index(
+def remap_index(
     sets: np.ndarray, table: np.ndarray, new_m: int, new_k: int, *, dedup: bool = False
 ) -> np.ndarray:
     """Index in ``enumerate_sets(new_m, new_k)`` of each row after relabelling by ``table``.
@@ -417,7 +417,7 @@ def _projection_rows(sets: np.ndarray, m: int, k: int, cells: np.ndarray):
     f_k = min(k, f_m)
     table = np.full(m + 1, -1, dtype=np.intp)
     table[cells] = np.arange(f_m, dtype=np.intp)
-    return _remap_index(sets, table, f_m, f_k), f_m, f_k
+    return remap_index(sets, table, f_m, f_k), f_m, f_k
 
 
 def _check_cells(cells, m: int | None) -> np.ndarray:
@@ -432,14 +432,14 @@ def _check_cells(cells, m: int | None) -> np.ndarray:
     return arr
 
 
-def _entry_of(sets) -> _Enumeration | None:
+def _entry_of(sets) -> Enumeration | None:
     """The enumeration that ``sets`` equals by value, its number of cells inferred from the
-    shape (:func:`_cells_for`); ``None`` if ``sets`` is not canonical.  For ``k = 0`` (one
+    shape (:func:`cells_for`); ``None`` if ``sets`` is not canonical.  For ``k = 0`` (one
     empty set, whatever ``m``) the enumeration of 0 cells is returned."""
     if not isinstance(sets, np.ndarray) or sets.ndim != 2:
         return None
-    m = _cells_for(sets.shape[0], sets.shape[1])
-    return None if m is None else _canonical_entry(sets, m)
+    m = cells_for(sets.shape[0], sets.shape[1])
+    return None if m is None else canonical_entry(sets, m)
 
 
 def is_canonical(sets, n_cells: int | None = None) -> bool:
@@ -462,13 +462,13 @@ def is_canonical(sets, n_cells: int | None = None) -> bool:
     """
     if n_cells is None:
         return _entry_of(sets) is not None
-    return _canonical_entry(sets, _as_count("n_cells", n_cells)) is not None
+    return canonical_entry(sets, as_count("n_cells", n_cells)) is not None
 
 
-def _project_entry(entry: _Enumeration, probs: np.ndarray, cells: np.ndarray):
+def project_entry(entry: Enumeration, probs: np.ndarray, cells: np.ndarray):
     """:func:`project_probs` on an enumeration, ``probs`` float64 and ``cells`` checked."""
     idx, f_m, f_k = entry.projection(cells)
-    target = _enumeration(f_m, f_k)
+    target = get_enumeration(f_m, f_k)
     return target.sets, np.bincount(idx, weights=probs, minlength=target.sets.shape[0])
 
 
@@ -514,5 +514,5 @@ def project_probs(
             raise ValueError(f"probs must have shape ({sets.shape[0]},), got {p.shape}")
         arr = _check_cells(cells, entry.m if entry.k else None)
     if entry.k == 0 and np.size(arr):  # any m: use the enumeration that holds every label
-        entry = _enumeration(int(np.max(arr)) + 1, 0)
-    return _project_entry(entry, p, arr)
+        entry = get_enumeration(int(np.max(arr)) + 1, 0)
+    return project_entry(entry, p, arr)

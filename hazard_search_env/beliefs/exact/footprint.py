@@ -28,7 +28,7 @@ _PROB_TOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
-class _Projected:
+class ProjectedSets:
     """A distribution projected onto a label subset (eq. 13).
 
     ``labels`` are the kept global labels ``(L,)``; ``sets`` are ``(G, k')`` *local* indices into
@@ -41,7 +41,7 @@ class _Projected:
     probs: np.ndarray
 
 
-def _check_sets(name: str, sets, n_labels: int) -> np.ndarray:
+def check_sets(name: str, sets, n_labels: int) -> np.ndarray:
     arr = np.asarray(sets)
     if arr.ndim != 2:
         raise ValueError(f"{name} must be a 2-D (S, k) label array, got shape {arr.shape}")
@@ -59,7 +59,7 @@ def _check_sets(name: str, sets, n_labels: int) -> np.ndarray:
     return arr
 
 
-def _check_probs(name: str, probs, n_sets: int) -> np.ndarray:
+def check_probs(name: str, probs, n_sets: int) -> np.ndarray:
     p = as_float_array(name, probs, ndim=1)
     if p.shape[0] != n_sets:
         raise ValueError(f"{name} must have one entry per set ({n_sets}), got {p.shape[0]}")
@@ -71,7 +71,8 @@ def _check_probs(name: str, probs, n_sets: int) -> np.ndarray:
     return p / total
 
 
-def _project(name: str, sets: np.ndarray, probs: np.ndarray, active: np.ndarray) -> _Projected:
+def project_sets(name: str, sets: np.ndarray, probs: np.ndarray, active: np.ndarray
+                 ) -> ProjectedSets:
     """Project ``(S, k)`` sets onto the labels where ``active`` is True, aggregating ``probs``.
 
     Eq. (13): ``phi(V) = sum_{X : X cap F = V} phi(X)``.  A projected set ``c_0 < ... < c_{r-1}``
@@ -85,7 +86,7 @@ def _project(name: str, sets: np.ndarray, probs: np.ndarray, active: np.ndarray)
     n_kept = labels.size
     k = sets.shape[1]
     if n_kept == 0 or k == 0:  # everything projects onto the empty set
-        return _Projected(labels, np.zeros((1, 0), dtype=np.intp), np.ones(1))
+        return ProjectedSets(labels, np.zeros((1, 0), dtype=np.intp), np.ones(1))
     loc = np.full(active.shape[0] + 1, -1, dtype=np.intp)  # loc[-1] == -1 keeps the padding
     loc[labels] = np.arange(n_kept)
     ncol = k + 1
@@ -118,10 +119,10 @@ def _project(name: str, sets: np.ndarray, probs: np.ndarray, active: np.ndarray)
         if t + 1 < k:
             np.copyto(last, col, where=valid)
     if unsorted:
-        return _project(name, _sorted_rows(name, sets), probs, active)
+        return project_sets(name, _sorted_rows(name, sets), probs, active)
     width = int(count.max())
     if width == 0:
-        return _Projected(labels, np.zeros((1, 0), dtype=np.intp), np.ones(1))
+        return ProjectedSets(labels, np.zeros((1, 0), dtype=np.intp), np.ones(1))
     sizes = [comb(n_kept, j) for j in range(width + 1)]
     n_ranks = sum(sizes)
     if n_ranks > max(16 * sets.shape[0], 1 << 16):
@@ -131,7 +132,7 @@ def _project(name: str, sets: np.ndarray, probs: np.ndarray, active: np.ndarray)
     kept = np.flatnonzero(dense > 0.0)
     rep = np.empty(n_ranks, dtype=np.intp)
     rep[rank] = np.arange(rank.size)  # any member of each group represents it
-    return _Projected(labels, _compact(local[:, rep[kept]].T, width), dense[kept])
+    return ProjectedSets(labels, _compact(local[:, rep[kept]].T, width), dense[kept])
 
 
 # memoized: a pure function of its arguments (the table is read-only)
@@ -170,16 +171,16 @@ def _compact(local: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
-def _project_rows(labels, local, count, probs, width) -> _Projected:
-    """:func:`_project` when the rank space is too large: ``np.unique`` over compacted rows."""
+def _project_rows(labels, local, count, probs, width) -> ProjectedSets:
+    """:func:`project_sets` when the rank space is too large: ``np.unique`` over compacted rows."""
     rows, inverse = np.unique(_compact(local, width), axis=0, return_inverse=True)
     agg = np.bincount(inverse.reshape(-1), weights=probs, minlength=rows.shape[0])
     keep = agg > 0.0
-    return _Projected(labels, np.ascontiguousarray(rows[keep]), agg[keep])
+    return ProjectedSets(labels, np.ascontiguousarray(rows[keep]), agg[keep])
 
 
-def _reproject(proj: _Projected, active: np.ndarray) -> _Projected:
+def reproject(proj: ProjectedSets, active: np.ndarray) -> ProjectedSets:
     """Project an already projected distribution further; labels stay local to the parent."""
-    sub = _project("sets", proj.sets, proj.probs, active)
-    return _Projected(sub.labels, sub.sets, sub.probs)
+    sub = project_sets("sets", proj.sets, proj.probs, active)
+    return ProjectedSets(sub.labels, sub.sets, sub.probs)
 

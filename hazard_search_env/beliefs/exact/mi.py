@@ -73,16 +73,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hazard_search_env.beliefs.exact.footprint import (
-    _check_probs,
-    _check_sets,
-    _project,
-    _Projected,
-    _reproject,
+    ProjectedSets,
+    check_probs,
+    check_sets,
+    project_sets,
+    reproject,
 )
 from hazard_search_env.core._validation import as_float_array, check_probability_array, check_scalar
 from hazard_search_env.core.likelihood import BinaryModel, leak_model
 from hazard_search_env.core.numerics import binary_entropy, log_or_zero
-from hazard_search_env.core.sets import _canonical_entry, _project_entry
+from hazard_search_env.core.sets import canonical_entry, project_entry
 
 if TYPE_CHECKING:
     from hazard_search_env.beliefs.exact.rfs import RFSDistribution
@@ -110,8 +110,8 @@ _CHUNK_ELEMENTS = 1 << 22  # elements per working tensor before V is processed i
 class _Problem:
     """Validated, projected inputs of one clique, with its two measurement models (eqs. 2, 3)."""
 
-    targets: _Projected
-    hazards: _Projected
+    targets: ProjectedSets
+    hazards: ProjectedSets
     mu: np.ndarray  # (n, L_T) columns of the target footprint
     alpha: np.ndarray  # (n, L_H)
     dmu: np.ndarray | None  # (n, L_T, 2)
@@ -147,10 +147,10 @@ def check_clique_inputs(
         dalpha = as_float_array("dalpha", dalpha, ndim=3)
         if dalpha.shape != (*alpha.shape, 2):
             raise ValueError(f"dalpha must have shape {(*alpha.shape, 2)}, got {dalpha.shape}")
-    t_sets = _check_sets("target_sets", target_sets, mu.shape[1])
-    h_sets = _check_sets("hazard_sets", hazard_sets, alpha.shape[1])
-    t_probs = _check_probs("target_probs", target_probs, t_sets.shape[0])
-    h_probs = _check_probs("hazard_probs", hazard_probs, h_sets.shape[0])
+    t_sets = check_sets("target_sets", target_sets, mu.shape[1])
+    h_sets = check_sets("hazard_sets", hazard_sets, alpha.shape[1])
+    t_probs = check_probs("target_probs", target_probs, t_sets.shape[0])
+    h_probs = check_probs("hazard_probs", hazard_probs, h_sets.shape[0])
     p_fp = check_scalar("p_fp", p_fp, low=0.0, high=1.0)
     p_f = check_scalar("p_f", p_f, low=0.0, high=1.0)
     return t_sets, t_probs, h_sets, h_probs, mu, alpha, dmu, dalpha, p_fp, p_f
@@ -158,8 +158,8 @@ def check_clique_inputs(
 
 def _build(t_sets, t_probs, h_sets, h_probs, mu, alpha, dmu, dalpha, p_fp, p_f) -> _Problem:
     """Project checked inputs onto the clique footprint (labels with some nonzero mu / alpha)."""
-    tp = _project("target_sets", t_sets, t_probs, np.any(mu > 0.0, axis=0))
-    hp = _project("hazard_sets", h_sets, h_probs, np.any(alpha > 0.0, axis=0))
+    tp = project_sets("target_sets", t_sets, t_probs, np.any(mu > 0.0, axis=0))
+    hp = project_sets("hazard_sets", h_sets, h_probs, np.any(alpha > 0.0, axis=0))
     return _Problem(
         targets=tp,
         hazards=hp,
@@ -177,8 +177,8 @@ def _subproblem(prob: _Problem, robots) -> _Problem:
     robots = np.asarray(robots, dtype=np.intp)
     mu = prob.mu[robots]
     alpha = prob.alpha[robots]
-    tp = _reproject(prob.targets, np.any(mu > 0.0, axis=0))
-    hp = _reproject(prob.hazards, np.any(alpha > 0.0, axis=0))
+    tp = reproject(prob.targets, np.any(mu > 0.0, axis=0))
+    hp = reproject(prob.hazards, np.any(alpha > 0.0, axis=0))
     return _Problem(
         targets=tp,
         hazards=hp,
@@ -612,14 +612,14 @@ def reading_information(targets: RFSDistribution, hazards: RFSDistribution, mu_i
 def _reading_information(ts, phi, hs, psi, mu_i, alpha_i, detection: BinaryModel,
                          failure: BinaryModel) -> float:
     """The computation of :func:`single_robot_information` on checked (or trusted) inputs."""
-    entry_t = _canonical_entry(ts, mu_i.shape[0])
-    entry_h = None if entry_t is None else _canonical_entry(hs, alpha_i.shape[0])
+    entry_t = canonical_entry(ts, mu_i.shape[0])
+    entry_h = None if entry_t is None else canonical_entry(hs, alpha_i.shape[0])
     if entry_h is not None:
         fp_t = np.flatnonzero(mu_i > 0.0)
         fp_h = np.flatnonzero(alpha_i > 0.0)
-        total_t, total_h = phi.sum(), psi.sum()  # normalized as _check_probs does
-        ts, phi = _project_entry(entry_t, phi, fp_t)
-        hs, psi = _project_entry(entry_h, psi, fp_h)
+        total_t, total_h = phi.sum(), psi.sum()  # normalized as check_probs does
+        ts, phi = project_entry(entry_t, phi, fp_t)
+        hs, psi = project_entry(entry_h, psi, fp_h)
         phi /= total_t
         psi /= total_h
         # few sets of few cells: the products directly, (1 - p) prod_{j in V} (1 - p_j)

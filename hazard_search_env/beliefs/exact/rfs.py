@@ -26,24 +26,24 @@ import numpy as np
 from hazard_search_env.core._stamps import new_stamp
 from hazard_search_env.core._validation import as_float_array, check_scalar
 from hazard_search_env.core.likelihood import (
-    _detection,
-    _joint,
+    detection_batch_likelihood,
     detection_likelihood,
     joint_detection_likelihood,
+    joint_leak_likelihood,
     joint_survival_likelihood,
     survival_likelihood,
 )
 from hazard_search_env.core.sets import (
-    _as_count,
-    _as_sets,
-    _check_rows,
-    _enumeration,
-    _project_entry,
-    _remap_index,
+    as_count,
+    as_sets,
+    check_rows,
     enumerate_sets,
+    get_enumeration,
     is_canonical,
     n_sets,
+    project_entry,
     project_probs,
+    remap_index,
     set_index,
     size_offsets,
 )
@@ -102,8 +102,8 @@ def split_weights(
     sets; if ``N2(s) = 0``, ``W[s, 1] = 1 / c``.  Here ``s = |V|`` counts the labels of the
     parent's set other than the parent, so ``s <= max_size - 1`` (row ``max_size`` is zero).
     """
-    k = _as_count("max_size", max_size)
-    c = _as_count("n_children", n_children)
+    k = as_count("max_size", max_size)
+    c = as_count("n_children", n_children)
     if c < 1:
         raise ValueError(f"n_children must be >= 1, got {n_children!r}")
     w = np.zeros((k + 1, c + 1), dtype=np.float64)
@@ -176,16 +176,16 @@ class RFSDistribution:
     __slots__ = ("sets", "probs", "n_cells", "max_size", "_entry", "version")
 
     def __init__(self, sets, probs, n_cells: int | None = None):
-        arr = _as_sets("sets", sets)
+        arr = as_sets("sets", sets)
         k = arr.shape[1]
         if n_cells is None:
             if arr.size == 0:
                 raise ValueError("n_cells is required when the sets hold no labels (max_size 0)")
             m = int(arr.max()) + 1
         else:
-            m = _as_count("n_cells", n_cells)
-        _check_rows("sets", arr, m)
-        entry = _enumeration(m, k)
+            m = as_count("n_cells", n_cells)
+        check_rows("sets", arr, m)
+        entry = get_enumeration(m, k)
         size = entry.sets.shape[0]
         if arr.shape[0] != size:
             raise ValueError(
@@ -224,7 +224,7 @@ class RFSDistribution:
     def _from_canonical(cls, n_cells: int, max_size: int, probs: np.ndarray) -> RFSDistribution:
         """Wrap canonical-order ``probs`` without validation (internal)."""
         obj = cls.__new__(cls)
-        obj._entry = _enumeration(n_cells, max_size)
+        obj._entry = get_enumeration(n_cells, max_size)
         obj.sets = obj._entry.sets
         obj.probs = probs
         obj.version = new_stamp()
@@ -246,9 +246,9 @@ class RFSDistribution:
             array: non-negative weights of each cardinality (normalized), uniform within each.
             Cardinalities with no sets (``n > m``) get no mass; the others are renormalized.
         """
-        m = _as_count("n_cells", n_cells)
-        k = _as_count("max_size", max_size)
-        entry = _enumeration(m, k)
+        m = as_count("n_cells", n_cells)
+        k = as_count("max_size", max_size)
+        entry = get_enumeration(m, k)
         counts = np.diff(entry.offsets).astype(np.float64)
         if isinstance(kind, str):
             if kind == "cardinality":
@@ -394,13 +394,14 @@ class RFSDistribution:
         """
         n = np.shape(mu)[0] if np.ndim(mu) == 2 else 0
         if n <= 16:
-            return self.update(_detection(self.sets, mu, z, p_fp, alive, entry=self._entry))
-        return self.update_log(_detection(self.sets, mu, z, p_fp, alive, log=True,
+            return self.update(detection_batch_likelihood(self.sets, mu, z, p_fp, alive,
+                                                          entry=self._entry))
+        return self.update_log(detection_batch_likelihood(self.sets, mu, z, p_fp, alive, log=True,
                                           entry=self._entry))
 
     def update_survival(self, alpha, f, p_f: float) -> float:
         """Bayes update in place with many robots' failure statuses (eqs. 2, 4, 10)."""
-        return self.update_log(_joint(self.sets, alpha, f, p_f, log=True, check=True,
+        return self.update_log(joint_leak_likelihood(self.sets, alpha, f, p_f, log=True, check=True,
                                       names=("alpha", "f", "p_f"), entry=self._entry))
 
     def update_local(self, cells, likelihood) -> float:
@@ -485,7 +486,7 @@ class RFSDistribution:
         ``phi(V) = sum_{X : X ∩ F = V} phi(X)``, over the labels ``cells[i] -> i`` with
         ``max_size = min(self.max_size, len(cells))``.  Returns a new distribution.
         """
-        sets, probs = _project_entry(self._entry, self.probs, self._check_labels("cells", cells))
+        sets, probs = project_entry(self._entry, self.probs, self._check_labels("cells", cells))
         return RFSDistribution._from_canonical(len(cells), sets.shape[1], probs)
 
     # -- statistics (eq. 14) ------------------------------------------------------------------
@@ -536,7 +537,7 @@ class RFSDistribution:
         """Sets ``V ∪ A`` over ``base.n_cells + c`` cells from ``base``, weighted by ``W[s, a]``."""
         m0, k, c = base.n_cells, base.max_size, n_children
         new_m = m0 + c
-        entry = _enumeration(new_m, k)
+        entry = get_enumeration(new_m, k)
         new_sets = entry.sets
         is_child = new_sets >= m0
         a = np.count_nonzero(is_child, axis=1)
@@ -565,7 +566,7 @@ class RFSDistribution:
         table = np.full(m + 1, -1, dtype=np.intp)
         keep = np.arange(m) != jj
         table[:m][keep] = np.arange(m - 1)
-        idx = _remap_index(self.sets, table, m - 1, k)
+        idx = remap_index(self.sets, table, m - 1, k)
         probs = np.bincount(idx, weights=self.probs, minlength=n_sets(m - 1, k))
         return RFSDistribution._from_canonical(m - 1, k, probs)
 
@@ -605,7 +606,7 @@ class RFSDistribution:
             In ``[0, 1]``; the ``"conserving"`` rule's share for multi-child sets.
         """
         (jj,) = self._check_labels("j", [j], allow_empty=False)
-        c = _as_count("n_children", n_children)
+        c = as_count("n_children", n_children)
         if c < 1:
             raise ValueError(f"n_children must be >= 1, got {n_children!r}")
         m, k = self.n_cells, self.max_size
@@ -616,7 +617,7 @@ class RFSDistribution:
             raise ValueError(f"rule must be 'paper' or 'conserving', got {rule!r}")
         w = split_weights(k, c, "conserving", multi_share)
         new_m = m - 1 + c
-        entry = _enumeration(new_m, k)
+        entry = get_enumeration(new_m, k)
         new_sets = entry.sets
         # new label -> old label: l < j stays, j <= l < m-1 -> l+1, children -> j
         table = np.empty(new_m + 1, dtype=np.intp)
@@ -624,7 +625,7 @@ class RFSDistribution:
         table[jj : m - 1] = np.arange(jj + 1, m)
         table[m - 1 : new_m] = jj
         table[new_m] = -1
-        old_idx = _remap_index(new_sets, table, m, k, dedup=True)
+        old_idx = remap_index(new_sets, table, m, k, dedup=True)
         a = np.count_nonzero(new_sets >= m - 1, axis=1)
         s = entry.sizes - a
         w_full = w.copy()
@@ -650,6 +651,6 @@ class RFSDistribution:
         table = np.full(m + 1, -1, dtype=np.intp)
         table[:m][~is_child] = np.arange(m - c)
         table[:m][is_child] = new_m - 1
-        idx = _remap_index(self.sets, table, new_m, k, dedup=True)
+        idx = remap_index(self.sets, table, new_m, k, dedup=True)
         probs = np.bincount(idx, weights=self.probs, minlength=n_sets(new_m, k))
         return RFSDistribution._from_canonical(new_m, k, probs)
