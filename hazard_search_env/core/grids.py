@@ -185,10 +185,9 @@ class RegularGrid:
         pts = corner[:, :, None, :] + self.pattern[None, None, :, :]  # (n, w, S, 2)
         diff = q[:, None, None, :] - pts
         d2 = np.einsum("nwsc,nwsc->nws", diff, diff)
-        g = np.where(d2 <= model.radius**2, model.peak * np.exp(-d2 / model.sigma**2), 0.0)
-        g = np.where(ok[:, :, None], g, 0.0)
+        g = np.where(ok[:, :, None], model.of_sq_dist(d2), 0.0)
         values = g.mean(axis=2)
         grads = None
         if gradient:
-            grads = ((-2.0 / model.sigma**2) * g[..., None] * diff).mean(axis=2)
+            grads = model.gradient_of(g, diff).mean(axis=2)
         return LocalRows(cells, values, grads)

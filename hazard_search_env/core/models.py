@@ -80,8 +80,17 @@ class TruncatedGaussian:
 
     def _value(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:meth:`__call__` on checked float arrays."""
-        d2 = _sq_dist(q, x)
+        return self.of_sq_dist(_sq_dist(q, x))
+
+    def of_sq_dist(self, d2: np.ndarray) -> np.ndarray:
+        """The model at squared ranges ``d2`` (any shape): ``(1 - p) exp(-d2 / sigma^2)``
+        within the radius, exactly 0 beyond (eq. 1); the one place the point model is written."""
         return np.where(d2 <= self.radius**2, self.peak * np.exp(-d2 / self.sigma**2), 0.0)
+
+    def gradient_of(self, g: np.ndarray, diff: np.ndarray) -> np.ndarray:
+        """``d g / d q = -2 / sigma^2 g (q - x)`` from values ``g (...)`` and offsets
+        ``diff = q - x (..., 2)`` (a.e.: the cut at the radius has measure zero)."""
+        return (-2.0 / self.sigma**2) * g[..., None] * diff
 
     def value_and_gradient(self, q, x) -> tuple[np.ndarray, np.ndarray]:
         """Return ``g (n, P)`` and its a.e. gradient with respect to ``q``, ``(n, P, 2)``."""
@@ -89,9 +98,8 @@ class TruncatedGaussian:
         x = as_float_array("x", x, ndim=2, last=2)
         diff = q[:, None, :] - x[None, :, :]
         d2 = np.einsum("npc,npc->np", diff, diff)
-        g = np.where(d2 <= self.radius**2, self.peak * np.exp(-d2 / self.sigma**2), 0.0)
-        grad = (-2.0 / self.sigma**2) * g[..., None] * diff
-        return g, grad
+        g = self.of_sq_dist(d2)
+        return g, self.gradient_of(g, diff)
 
 
 def _sq_dist(q: np.ndarray, x: np.ndarray) -> np.ndarray:
