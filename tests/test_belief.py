@@ -9,7 +9,7 @@ import pytest
 from agents.mi_gradient import MIGradientPolicy
 from baselines.common import ff_clique_cut, make_policy, run_episode
 from hazard_search_env import hazard_search_v0
-from hazard_search_env.beliefs.exact.belief import Estimator, ExactBelief
+from hazard_search_env.beliefs.exact.belief import ExactBelief
 from hazard_search_env.beliefs.exact.rfs import RFSDistribution
 from hazard_search_env.beliefs.protocol import Belief
 from hazard_search_env.core.comms import Communication, disk_adjacency
@@ -35,7 +35,10 @@ def summaries(b):
 def test_exact_belief_implements_the_protocol():
     b = ExactBelief(HazardSearchConfig(**SMALL))
     assert isinstance(b, Belief)
-    assert Estimator is ExactBelief
+    from hazard_search_env.beliefs.exact import belief as exact_belief
+
+    with pytest.warns(DeprecationWarning, match="ExactBelief"):
+        assert exact_belief.Estimator is ExactBelief
     assert b.target_bounds.shape == (b.n_target_cells, 4)
     np.testing.assert_allclose(b.target_centers, 0.5 * (b.target_bounds[:, :2]
                                                          + b.target_bounds[:, 2:]))
@@ -230,12 +233,14 @@ def test_reading_information_equals_the_array_api_bit_for_bit():
     q = env.world.positions[:1]
     mu, alpha = b.mu(q)[0], b.alpha(q)[0]
     t, h = b.targets, b.hazards
-    typed = information.reading_information(t, h, mu, alpha, cfg.detection, cfg.failure)
+    typed = information.distribution_reading_information(t, h, mu, alpha, cfg.detection,
+                                                         cfg.failure)
     arrays = information.single_robot_information(t.sets, t.probs, h.sets, h.probs, mu, alpha,
                                                   p_fp=cfg.p_fp, p_f=cfg.p_f, check=False)
     assert typed == arrays == b.information(q[0]) > 0
     with pytest.raises(ValueError, match="mu_i must have shape"):
-        information.reading_information(t, h, mu[:-1], alpha, cfg.detection, cfg.failure)
+        information.distribution_reading_information(t, h, mu[:-1], alpha, cfg.detection,
+                                                     cfg.failure)
 
 
 def test_models_and_cells_name_memo_keys_by_value():

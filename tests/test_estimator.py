@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hazard_search_env.beliefs.exact.belief import Estimator
+from hazard_search_env.beliefs.exact.belief import ExactBelief as Estimator
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.world import Measurement
 

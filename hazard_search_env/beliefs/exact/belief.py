@@ -34,7 +34,7 @@ from hazard_search_env.core.likelihood import BinaryModel
 from hazard_search_env.core.pixels import PixelGrid
 from hazard_search_env.core.world import Measurement
 
-__all__ = ["ExactBelief", "Estimator", "IncorporateResult", "ModelMemo"]
+__all__ = ["ExactBelief", "IncorporateResult", "ModelMemo"]
 
 
 class ModelMemo:
@@ -283,11 +283,12 @@ class ExactBelief:
         """``I[X; z]`` of one robot's reading at ``q (2,)`` under this belief (eqs. 6, 15).
 
         Failure is marginalized through the hazard belief, so risk lowers it.  This is the
-        env's reward (:func:`information.reading_information` on the memo's rows).
+        env's reward (:func:`information.distribution_reading_information` on the memo's rows).
         """
         q = np.asarray(q, dtype=np.float64).reshape(1, 2)
-        return information.reading_information(self._targets, self._hazards, self.mu(q)[0],
-                                               self.alpha(q)[0], self._detection, self._failure)
+        return information.distribution_reading_information(
+            self._targets, self._hazards, self.mu(q)[0], self.alpha(q)[0], self._detection,
+            self._failure)
 
     def information_gradient(self, q, approximation: str | None = None, adjacency=None, *,
                              method=None) -> tuple[np.ndarray, float]:
@@ -503,7 +504,15 @@ class ExactBelief:
 
 
 #: The exact belief's earlier name.
-Estimator = ExactBelief
+
+def __getattr__(name: str):
+    if name == "Estimator":  # the older name of ExactBelief
+        import warnings
+
+        warnings.warn("Estimator is deprecated: use ExactBelief", DeprecationWarning,
+                      stacklevel=2)
+        return ExactBelief
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _matching(name: str, dist, n_cells: int, max_size: int) -> rfs.RFSDistribution:

@@ -27,6 +27,7 @@ from hazard_search_env.beliefs.exact.cliques import (
     overlap_graph,
 )
 from hazard_search_env.beliefs.exact.mi import (
+    distribution_reading_information,
     measurement_information,
     measurement_information_and_gradient,
     mutual_information,
@@ -52,4 +53,5 @@ __all__ = [
     "control_step",
     "single_robot_information",
     "reading_information",
+    "distribution_reading_information",
 ]

@@ -95,6 +95,7 @@ __all__ = [
     "measurement_information_and_gradient",
     "single_robot_information",
     "reading_information",
+    "distribution_reading_information",
 ]
 
 _MAX_ROBOTS = 20  # 2^n joint measurements are enumerated exactly
@@ -591,10 +592,12 @@ def single_robot_information(
                                 leak_model(p_f))
 
 
-def reading_information(targets: RFSDistribution, hazards: RFSDistribution, mu_i: np.ndarray,
-                        alpha_i: np.ndarray, detection: BinaryModel, failure: BinaryModel
-                        ) -> float:
-    """:func:`single_robot_information` of two distributions, for a belief's own queries.
+def distribution_reading_information(targets: RFSDistribution, hazards: RFSDistribution,
+                                     mu_i: np.ndarray, alpha_i: np.ndarray,
+                                     detection: BinaryModel, failure: BinaryModel) -> float:
+    """:func:`single_robot_information` of two distributions, for a belief's own queries (the
+    array form, like the factored kind's ``reading_information``, is
+    :func:`single_robot_information`).
 
     The distributions are valid by construction (canonical sets, normalized probabilities), so
     only the rows' shapes are checked; ``mu_i (m_T,)`` and ``alpha_i (m_H,)`` are the cell
@@ -607,6 +610,16 @@ def reading_information(targets: RFSDistribution, hazards: RFSDistribution, mu_i
                          f"({hazards.n_cells},), got {mu_i.shape} and {alpha_i.shape}")
     return _reading_information(targets.sets, targets.probs, hazards.sets, hazards.probs, mu_i,
                                 alpha_i, detection, failure)
+
+
+def reading_information(*args, **kwargs) -> float:
+    """Deprecated name of :func:`distribution_reading_information` (it takes distributions,
+    where the factored kind's ``reading_information`` takes arrays)."""
+    import warnings
+
+    warnings.warn("mi.reading_information is deprecated: use distribution_reading_information",
+                  DeprecationWarning, stacklevel=2)
+    return distribution_reading_information(*args, **kwargs)
 
 
 def _reading_information(ts, phi, hs, psi, mu_i, alpha_i, detection: BinaryModel,
