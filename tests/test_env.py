@@ -258,13 +258,24 @@ def test_bad_input():
 
 
 def test_rewards_are_information_gains():
-    env = hazard_search_v0.parallel_env(**SMALL)
-    env.reset(seed=0)
-    gain = env.information_gain(0, env.world.positions[0] + np.array([0.5, 0.0]))
-    _, rew, _, _, info = env.step({"robot_0": np.array([1.0, 0.0]), "robot_1": np.zeros(2)})
-    if not info["robot_0"]["failed"]:
-        assert rew["robot_0"] == pytest.approx(gain)
-        assert 0.0 < gain < np.log(2)
+    # no hazards and a negligible background failure rate, so no robot can fail and every
+    # step's reward is checked (a failure would change the reward, and is asserted away)
+    env = hazard_search_v0.parallel_env(**SMALL, p_f=1e-12)
+    env.reset(seed=0, options={"hazards": []})
+    moves = [{"robot_0": np.array([1.0, 0.0]), "robot_1": np.zeros(2)},
+             {"robot_0": np.array([0.0, 1.0]), "robot_1": np.array([0.0, 1.0])},
+             {"robot_0": np.array([-1.0, 0.0]), "robot_1": np.array([1.0, 0.0])}]
+    for actions in moves:
+        step = env.config.step_size
+        q = env.world.positions.copy()
+        gains = [env.information_gain(i, q[i] + step * actions[a])
+                 for i, a in enumerate(env.possible_agents)]
+        _, rew, _, _, info = env.step(actions)
+        for i, a in enumerate(env.possible_agents):
+            assert not info[a]["failed"]
+            np.testing.assert_allclose(env.world.positions[i], q[i] + step * actions[a])
+            assert rew[a] == pytest.approx(gains[i], rel=1e-12)
+            assert 0.0 < gains[i] < np.log(2)  # one binary reading
     for key in ("entropy", "expected_targets", "map_targets", "ospa", "gospa", "failures",
                 "n_cells", "comm_graph"):
         assert key in info["robot_0"]
@@ -286,15 +297,24 @@ def test_gymnasium_registration_and_checkers():
     assert isinstance(r, float)
 
 
-def test_sb3_env_checker():
-    sb3 = pytest.importorskip("stable_baselines3")
+@pytest.mark.parametrize("env_id", ["HazardSearch-v0", "HazardSearchTeam-v0"])
+def test_sb3_env_checker(env_id):
+    pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env
 
-    env = gym.make("HazardSearch-v0", **{k: v for k, v in SMALL.items() if k != "n_robots"})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        check_env(env.unwrapped, warn=True)
-    assert sb3.__version__
+    fields = dict(SMALL) if env_id == "HazardSearchTeam-v0" else {
+        k: v for k, v in SMALL.items() if k != "n_robots"}
+    env = gym.make(env_id, **fields)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, warn=True)  # raises on a broken API; warns on what SB3 dislikes
+    # the checker's and Gymnasium's warnings are about the env (space bounds, dtypes, reset and
+    # step contracts, render modes): none may appear; deprecations of other libraries may
+    about_env = [w for w in caught
+                 if any(p in w.filename for p in ("stable_baselines3", "gymnasium",
+                                                   "hazard_search_env"))]
+    assert not about_env, [f"{w.category.__name__}: {w.message}" for w in about_env]
+    env.close()
 
 
 def test_robot_sitting_on_a_target_raises_its_cell_above_tau_o():
