@@ -3,7 +3,12 @@
 import csv
 import json
 
+import pytest
+from ospa_reference import C, brute_ospa, replay
+
 from baselines import evaluate, run_gradient_policy
+from baselines.common import make_policy
+from hazard_search_env.core.config import HazardSearchConfig
 
 SMALL = ["n_robots=2", "width=10", "height=10", "root_cells=2,2", "max_leaves=16",
          "max_targets=2", "max_hazards=1", "hazard_cells=4,4", "hazard_base_clearance=2"]
@@ -17,9 +22,15 @@ def test_evaluate_quick_writes_csv_table_and_plots(tmp_path):
         data = list(csv.DictReader(fh))
     assert {"policy", "seed", "final_ospa", "failures", "final_entropy"} <= set(data[0])
     assert {r["policy"] for r in data} == {"mi_gradient:sn", "random", "lawnmower"}
+    # each row's final OSPA is the mean over the robots of the OSPA of their MAP estimates
+    # against the truth: replay the episodes and recompute it apart from core.metrics
+    quick = HazardSearchConfig(**evaluate.QUICK, max_cycles=15)
     for r in data:
-        assert 0.0 <= float(r["final_ospa"]) <= 10.0
-        assert r["steps_to_ospa_1m"] == "" or int(r["steps_to_ospa_1m"]) >= 0
+        ref = replay(quick, make_policy(r["policy"]), int(r["seed"]))
+        assert float(r["final_ospa"]) == pytest.approx(ref["robots"], abs=1e-9), r
+        assert float(r["team_final_ospa"]) == pytest.approx(ref["team"], abs=1e-9), r
+        assert int(r["n_true_targets"]) == ref["n_true"]
+        assert r["steps_to_ospa_1m"] == "" or 0 <= int(r["steps_to_ospa_1m"]) <= 15
     for name in ("results.md", "ospa.png", "final_ospa.png", "curves.npz"):
         assert (tmp_path / name).stat().st_size > 0
 
@@ -67,7 +78,18 @@ def test_results_record_the_decision_time_of_every_policy(tmp_path):
     assert t["mi_gradient"] > t["random"] > 0  # the controller's decisions cost more
     assert all(float(r["act_seconds"]) < float(r["wall_time_s"]) for r in rows)
     assert "decisions (s per episode)" in (tmp_path / "results.md").read_text()
-    assert all(0.0 <= float(r["team_final_ospa"]) <= evaluate.OSPA_C for r in rows)
+    quick = HazardSearchConfig(**evaluate.QUICK, max_cycles=15)
+    for r in rows:  # the team belief's OSPA, recomputed on a replay of the episode
+        ref = replay(quick, make_policy(r["policy"]), int(r["seed"]))
+        assert float(r["team_final_ospa"]) == pytest.approx(ref["team"], abs=1e-9), r
+
+
+def test_the_reference_ospa_by_hand():
+    assert brute_ospa([], []) == 0.0
+    assert brute_ospa([[0, 0]], []) == C == evaluate.OSPA_C
+    assert brute_ospa([[0, 0]], [[3, 4]]) == 5.0
+    assert brute_ospa([[0, 0]], [[1, 0], [9, 9]]) == 5.5  # (1 + 10) / 2
+    assert brute_ospa([[0, 0], [5, 5]], [[5, 6], [0, 1]]) == 1.0  # the crossed assignment
 
 
 def test_scripts_run_blas_on_one_thread_unless_told_otherwise():

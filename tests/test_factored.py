@@ -253,7 +253,22 @@ def test_validation_script_compares_the_beliefs_on_the_same_readings(tmp_path):
     cfg = HazardSearchConfig(n_robots=2, max_cycles=6)
     row = validate_factored.compare_episode(cfg, "random", seed=1)
     assert 0.0 <= row["hazard_mean"] <= row["hazard_max"] <= 1.0
-    assert 0.0 <= row["ospa_exact"] <= 10.0 and 0.0 <= row["ospa_factored"] <= 10.0
+    # the final OSPAs are those of the two beliefs fed the episode's readings: replay an
+    # episode in which both find targets (the tiny world; seed 0 declared here, not searched)
+    # and recompute them apart from core.metrics
+    from ospa_reference import C, replay
+
+    from baselines.evaluate import QUICK
+    from hazard_search_env.beliefs.exact.belief import ExactBelief
+
+    quick = HazardSearchConfig(**QUICK, max_cycles=15)
+    row = validate_factored.compare_episode(quick, "lawnmower", seed=0)
+    ref = replay(quick, validate_factored.make_policy("lawnmower"), 0,
+                 {"exact": lambda: ExactBelief(quick),
+                  "factored": lambda: FactoredBelief(quick.replace(belief="factored"))})
+    assert row["ospa_exact"] == pytest.approx(ref["exact"], abs=1e-9)
+    assert row["ospa_factored"] == pytest.approx(ref["factored"], abs=1e-9)
+    assert row["ospa_exact"] < C and row["ospa_factored"] < C  # estimates, not empty sets
     with pytest.raises(ValueError, match="reserved"):
         validate_factored.main(["--seed-offset", "9000", "--seeds", "1"])
     text = validate_factored.main(["--seeds", "1", "--steps", "3", "--out", str(tmp_path)])

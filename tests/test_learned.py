@@ -265,7 +265,14 @@ def test_imitate_end_to_end_then_evaluate_and_make_policy(tmp_path):
     rows = evaluate.main(["--quick", "--policies", f"learned:{out},random", "--out",
                           str(tmp_path / "eval"), "--workers", "1"])
     learned = [r for r in rows if r["policy"].startswith("learned:")]
-    assert len(learned) == 2 and all(0.0 <= r["final_ospa"] <= 10.0 for r in learned)
+    assert len(learned) == 2
+    from ospa_reference import replay
+
+    quick = HazardSearchConfig(**QUICK, max_cycles=15)
+    for r in learned:  # each final OSPA recomputed on a replay of its episode
+        ref = replay(quick, make_policy(f"learned:{out}"), int(r["seed"]))
+        assert r["final_ospa"] == pytest.approx(ref["robots"], abs=1e-9), r
+        assert r["team_final_ospa"] == pytest.approx(ref["team"], abs=1e-9), r
     assert all(r["act_seconds"] >= 0 for r in learned)
 
 

@@ -177,7 +177,17 @@ def test_train_script_and_evaluate_smoke(tmp_path):
     with open(tmp_path / "eval" / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["policy"] for r in rows] == [f"ppo:{out}", "random"]
-    assert 0.0 <= float(rows[0]["final_ospa"]) <= 10.0
+    # its final OSPA, recomputed on a replay of the episode (seed 0) in this process
+    from ospa_reference import replay
+
+    from baselines.common import make_policy
+
+    with warnings.catch_warnings():  # evaluate's --steps 15 differs from the training length
+        warnings.filterwarnings("ignore", message=".*env config differs")
+        ref = replay(HazardSearchConfig(**QUICK, max_cycles=15), make_policy(f"ppo:{out}"),
+                     int(rows[0]["seed"]))
+    assert float(rows[0]["final_ospa"]) == pytest.approx(ref["robots"], abs=1e-9)
+    assert float(rows[0]["team_final_ospa"]) == pytest.approx(ref["team"], abs=1e-9)
 
     # the saved model loads and acts in the env, deterministically, inside the action box
     policy = PPOPolicy.load(out)
