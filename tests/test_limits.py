@@ -66,6 +66,47 @@ def test_factored_estimate_bounds_a_full_large_episode():
     _check(HazardSearchConfig.from_scenario("large"))  # 300 steps, about 90 s under tracing
 
 
+# a small world of coarse cells (small windows: the memo's per-row overhead dominates) with
+# every robot within R_c of every other (each belief logs and keys every reading)
+CROWDED = dict(belief="factored", width=10.0, height=10.0, min_leaf_size=2.5,
+               hazard_cells=(4, 4), max_targets=2, max_hazards=1, hazard_base_clearance=2.0,
+               start_layout="lattice", n_robots=32, max_cycles=40)
+UNDER = ("limits._factored_estimate counts 16 B x window per row memo entry and 100 B per "
+         "belief per record (core/limits.py 190, 195), but an entry also holds its key (a "
+         "tuple and a bytes object), an OrderedDict slot, a (cells, values) tuple and two "
+         "ndarray views (~0.5-1 KiB), and a belief's key set costs up to ~100 B per key after "
+         "a resize")
+
+
+@pytest.mark.xfail(strict=True, reason=UNDER)
+def test_factored_row_memo_part_bounds_a_full_memo():
+    from hazard_search_env.beliefs.factored.belief import MEMO_BATCH, FactoredBelief, RowMemo
+
+    cfg = HazardSearchConfig(**CROWDED)
+    b = FactoredBelief(cfg)
+    b.target_rows(np.array([[1.0, 1.0]]))  # warm
+    q = np.random.default_rng(0).uniform([0, 0], [cfg.width, cfg.height], (2048, 2))
+    tracemalloc.start()
+    try:
+        memo = RowMemo()
+        b._memo = memo
+        c0 = tracemalloc.get_traced_memory()[0]
+        for k in range(0, len(q), MEMO_BATCH):  # 2048 points, two grids: the memo is full
+            b.target_rows(q[k:k + MEMO_BATCH])
+            b.hazard_rows(q[k:k + MEMO_BATCH])
+        held = tracemalloc.get_traced_memory()[0] - c0
+    finally:
+        tracemalloc.stop()
+    assert len(memo._rows) == memo.max_rows == 4096
+    assert held <= memory_estimate(cfg, "factored")["row_memo"]  # 3.8 MB measured vs 2.9 MB
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=UNDER)
+def test_factored_estimate_bounds_a_crowded_small_world():
+    _check(HazardSearchConfig(**CROWDED))  # 10.7 MB measured vs 9.1 MB estimated; ~15 s
+
+
 def test_factored_estimate_grows_with_what_it_counts():
     base = HazardSearchConfig(belief="factored")
     e0 = memory_estimate(base, "factored")
