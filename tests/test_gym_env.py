@@ -119,6 +119,18 @@ def test_sync_vector_env_autoresets_across_episode_ends(env_id):
                 o, r, _, _, _ = env.step(a[k])
             np.testing.assert_array_equal(trace[t + 1][k], o)
             assert rewards[t][k] == pytest.approx(r, abs=0)
-        # a new episode draws a new truth (the start and the prior, so the observation, repeat)
+        # a new episode draws a new truth (the start and the prior, so the observation, repeat),
+        # the one the parallel env draws on its own next unseeded reset
         assert not np.array_equal(worlds[0], worlds[1])
+        par = HazardSearchParallelEnv(**{"n_robots": 1, **fields})
+        par.reset(seed=seed)
+        par_worlds = [par.world.targets.copy()]
+        for t, a in enumerate(actions):
+            if t in (3, 7):
+                par.reset()
+                par_worlds.append(par.world.targets.copy())
+            else:
+                par.step({r: a[k].reshape(-1, 2)[i] for i, r in enumerate(par.possible_agents)})
+        for w, pw in zip(worlds, par_worlds, strict=True):
+            np.testing.assert_array_equal(w, pw)
         env.close()
