@@ -1,4 +1,5 @@
-"""Fixed-point Bayes sums (:mod:`hazard_search_env.beliefs.exact.exact_sums`): batching never changes a bit."""
+"""Fixed-point Bayes sums (:mod:`hazard_search_env.beliefs.exact.exact_sums`): batching never
+changes a bit."""
 
 import numpy as np
 import pytest

@@ -1,8 +1,9 @@
-"""Factored-belief information (hazard_search_env.beliefs.factored.information) against brute-force enumeration.
+"""Factored-belief information (hazard_search_env.beliefs.factored.information) against
+brute-force enumeration.
 
 A product-Bernoulli belief over M cells is an RFS over all 2^M subsets with product
-probabilities, so :mod:`hazard_search_env.beliefs.exact.mi` on every target and hazard configuration is the
-exact reference.
+probabilities, so :mod:`hazard_search_env.beliefs.exact.mi` on every target and hazard
+configuration is the exact reference.
 """
 
 from __future__ import annotations

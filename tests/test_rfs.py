@@ -1,4 +1,5 @@
-"""Tests for ``hazard_search_env.beliefs.exact.rfs`` against independent brute force (itertools, dicts)."""
+"""Tests for ``hazard_search_env.beliefs.exact.rfs`` against independent brute force (itertools,
+dicts)."""
 
 from __future__ import annotations
 
