@@ -81,7 +81,9 @@ def episode_log_bytes(n_robots: int, max_cycles: int, beliefs: int) -> int:
     """A full episode's measurement records, belief logs and key sets, outboxes, trajectories
     and histories: linear in ``n_robots * max_cycles``."""
     records = n_robots * max_cycles
-    return int(records * (320 + 16 + beliefs * 100) + 8 * records * 6)
+    # per belief and record: a log entry and a key in the belief's key set (up to ~100 B each
+    # after the set resizes)
+    return int(records * (320 + 16 + beliefs * 200) + 8 * records * 6)
 
 
 def format_bytes(n: float) -> str:

@@ -24,6 +24,9 @@ FIELD_LIMITS = {**COMMON, "max_targets": 1000, "max_hazards": 1000, "root_cells"
 
 #: ``RowMemo``'s default cap (``beliefs.factored.belief.RowMemo``).
 MEMO_ROWS = 4096
+#: What one memo entry holds besides its rows: its key (a tuple and a bytes object), an
+#: ``OrderedDict`` slot, a ``(cells, values)`` tuple and two array views (measured 0.5-1 KiB).
+MEMO_ENTRY_BYTES = 1024
 
 
 def memory_estimate(config) -> dict[str, int]:
@@ -47,7 +50,7 @@ def memory_estimate(config) -> dict[str, int]:
     obs = 4 * ego * ego + 2 * _GLOBAL + 4
     parts = {
         "distributions": 8 * 3 * b * (m_t + m_h),
-        "row_memo": MEMO_ROWS * 16 * (w_t + w_h),
+        "row_memo": MEMO_ROWS * (16 * (w_t + w_h) + MEMO_ENTRY_BYTES),
         "step_temporaries": int(8 * rows * (w_t * s_t * 6 + w_h * s_h * 6) + 8 * 3 * (m_t + m_h)),
         "rasters": int(4 * 2 * n * obs + 8 * b * 2 * _GLOBAL),
         "episode_logs": episode_log_bytes(n, c.max_cycles, b),
