@@ -11,6 +11,7 @@ __version__ = "0.1.0"
 import gymnasium as _gym
 
 from hazard_search_env import _compat
+from hazard_search_env import beliefs as _beliefs  # noqa: F401  (registers the belief kinds)
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.scenarios.presets import SCENARIOS
 

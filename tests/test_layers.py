@@ -113,3 +113,16 @@ def test_the_checker_sees_an_upward_import():
     got = list(_imports("hazard_search_env.core.x", ROOT / "hazard_search_env/core/config.py"))
     assert any(_layer(m) == "scenarios" for m in got)  # config's documented exception
     assert "env" not in ALLOWED["core"] and "agents" not in ALLOWED["package"]
+
+
+def test_a_fresh_interpreter_can_build_a_config_from_the_package_alone():
+    # the belief kinds register on `import hazard_search_env`, whatever is imported first
+    import subprocess
+    import sys
+
+    for stmt in ("from hazard_search_env import HazardSearchConfig as C",
+                 "from hazard_search_env.core.config import HazardSearchConfig as C"):
+        code = f"{stmt}; print(C().belief, C(belief='factored').belief)"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             cwd=ROOT, check=True).stdout.split()
+        assert out == ["exact", "factored"]
