@@ -16,12 +16,13 @@ from hazard_search_env.core._validation import as_float_array
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.control import displacement
 
-__all__ = ["Measurement", "World", "start_positions"]
+__all__ = ["Measurement", "World", "new_readings", "start_positions"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Measurement:
-    """One robot's reading at one step, the unit that Alg. 1 exchanges.
+    """One robot's reading at one step, the unit that Alg. 1 exchanges (slotted: a long
+    episode holds one record per robot and step, shared by every belief's log).
 
     Attributes
     ----------
@@ -47,6 +48,39 @@ class Measurement:
     @property
     def step(self) -> int:
         return self.key[2]
+
+
+def new_readings(measurements, seen) -> tuple[list[Measurement], list[Measurement], np.ndarray,
+                                               np.ndarray, np.ndarray]:
+    """The readings of ``measurements`` whose keys are not in ``seen``, checked, touching
+    nothing: a belief's ``incorporate`` checks all of them before it changes anything, so a
+    refused batch leaves no key and no log entry behind (a corrected retry is applied).
+
+    Returns ``(new, batch, q, z, f)``: the new readings in arrival order (the first of
+    repeated keys), the same in key order, and their positions ``(n, 2)``, detections and
+    failures ``(n,)`` bool in key order.  Raises ``ValueError`` naming the bad field.
+    """
+    new: list[Measurement] = []
+    fresh: set = set()
+    for m in measurements:
+        key = m.key
+        if key not in seen and key not in fresh:
+            fresh.add(key)
+            new.append(m)
+    batch = sorted(new, key=lambda m: m.key)
+    for name in ("z", "f"):
+        bad = {getattr(m, name) for m in batch} - {0, 1}
+        if bad:
+            raise ValueError(f"measurement {name} must be 0 or 1, got {sorted(bad, key=repr)}")
+    try:
+        q = np.array([m.position for m in batch], dtype=np.float64) if batch else np.zeros((0, 2))
+    except (TypeError, ValueError) as exc:
+        raise ValueError("measurement position must be a finite point (x, y)") from exc
+    if q.ndim != 2 or q.shape[1] != 2 or not np.all(np.isfinite(q)):
+        raise ValueError("measurement position must be a finite point (x, y)")
+    z = np.array([m.z for m in batch], dtype=bool)  # 0/1, checked above
+    f = np.array([m.f for m in batch], dtype=bool)
+    return new, batch, q, z, f
 
 
 def start_positions(config: HazardSearchConfig, n: int | None = None) -> np.ndarray:

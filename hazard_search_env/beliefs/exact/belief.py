@@ -31,7 +31,7 @@ from hazard_search_env.core._validation import as_float_array
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.likelihood import BinaryModel
 from hazard_search_env.core.pixels import PixelGrid
-from hazard_search_env.core.world import Measurement
+from hazard_search_env.core.world import Measurement, new_readings
 
 __all__ = ["ExactBelief", "Estimator", "IncorporateResult", "ModelMemo"]
 
@@ -321,37 +321,31 @@ class ExactBelief:
         bit (:mod:`.exact_sums`; an epoch ends when adaptation changes the cells, and the
         hazard grid never adapts).
         """
-        new: list[Measurement] = []
-        for m in measurements:
-            if m.key not in self.keys:
-                self.keys.add(m.key)
-                new.append(m)
+        new, batch, q, z, f = new_readings(measurements, self.keys)  # checked, nothing changed
         h0 = self.entropy()
         if not new:
             return IncorporateResult(0, h0, h0, h0, 0, 0)
-        self.log.extend(new)
-        batch = sorted(new, key=lambda m: m.key)
         keys = tuple(m.key for m in batch)
-        q = np.array([m.position for m in batch], dtype=np.float64)
-        for name in ("z", "f"):
-            bad = {getattr(m, name) for m in batch} - {0, 1}
-            if bad:
-                raise ValueError(f"measurement {name} must be 0 or 1, got {sorted(bad, key=repr)}")
-        z = np.array([m.z for m in batch], dtype=bool)  # 0/1, checked above
-        f = np.array([m.f for m in batch], dtype=bool)
         c = self.config
         working = ~f
-        if c.batch_invariant:
-            self._hazards = self._epoch_update(
+        if c.batch_invariant:  # both posteriors are computed before either is kept
+            hazards = self._epoch_update(
                 "hazards", self._hazards, self._failure, c.max_hazards, self.hazard_grid,
                 keys, self.alpha(q), f)
+            targets = None
             if working.any():
-                self._targets = self._epoch_update(
+                targets = self._epoch_update(
                     "targets", self._targets, self._detection, c.max_targets, self.tree,
                     [k for k, w in zip(keys, working, strict=True) if w], self.mu(q[working]),
                     z[working])
+            self._hazards, self._epochs["hazards"] = hazards[0], (hazards[1], hazards[0].version)
+            if targets is not None:
+                self._targets = targets[0]
+                self._epochs["targets"] = (targets[1], targets[0].version)
         else:
             self._batch_update(keys, q, z, f, working)
+        self.keys.update(keys)  # the update is applied: the readings count as incorporated
+        self.log.extend(new)
         h1 = self.entropy()
         splits = merges = 0
         if adapt:
@@ -363,33 +357,46 @@ class ExactBelief:
         """The default update: one product of the batch's likelihoods per filter (eq. 11)."""
         c = self.config
         # the keys name everything the likelihoods depend on (the model holds its leak)
-        self._hazards.update(self._memo.likelihood(
+        lik_h = self._memo.likelihood(
             ("hazards", self._failure, c.max_hazards, self.hazard_grid.structure, keys),
-            lambda: self._failure.joint_likelihood(self._hazards.sets, self.alpha(q), f)))
+            lambda: self._failure.joint_likelihood(self._hazards.sets, self.alpha(q), f))
+        lik_t = None
         if working.any():
-            self._targets.update(self._memo.likelihood(
+            lik_t = self._memo.likelihood(
                 ("targets", self._detection, c.max_targets, self.tree.structure, keys),
                 lambda: self._detection.joint_likelihood(self._targets.sets,
-                                                         self.mu(q[working]), z[working])))
+                                                         self.mu(q[working]), z[working]))
+        before = self._hazards.copy()  # small (the hazard grid): all or nothing
+        self._hazards.update(lik_h)
+        if lik_t is not None:
+            try:
+                self._targets.update(lik_t)  # leaves the targets unchanged when it raises
+            except ValueError:
+                self._hazards = before
+                raise
 
     def _epoch_update(self, name: str, dist: rfs.RFSDistribution, model, k_max: int,
                       grid: Quadtree, keys, probs, outcomes) -> rfs.RFSDistribution:
         """``batch_invariant``'s update: add each reading's own log-likelihood to the epoch's
-        exact integer sums (:class:`.exact_sums.EpochPosterior`).  An epoch lasts while the
-        distribution is the one this method last returned; any other change (adaptation, an
-        assignment, an in-place update) starts a new epoch from the distribution as it is."""
+        exact integer sums (:class:`.exact_sums.EpochPosterior`), a chunk of readings at a
+        time, so a delivery of any size fits.  Returns the new distribution and its epoch
+        (the caller keeps both).  An epoch lasts while the distribution is the one this
+        method last returned; any other change (adaptation, an assignment, an in-place
+        update) starts a new epoch from the distribution as it is."""
         epoch, made = self._epochs.get(name, (None, None))
         if epoch is None or made != dist.version:
             epoch = EpochPosterior(dist.probs)
-        ll = np.stack([self._memo.likelihood(  # one reading's row, shared by the beliefs
-            (name, model, k_max, grid.structure, (key,), "log"),
-            lambda i=i: model.joint_likelihood(dist.sets, probs[i:i + 1], outcomes[i:i + 1],
-                                               log=True)) for i, key in enumerate(keys)])
-        epoch = epoch.add(ll)
+        chunk = 2 * self.config.n_robots + 2  # rows held at once (the memory estimate's)
+        for lo in range(0, len(keys), chunk):  # the sums are exact: chunking changes no bit
+            ll = np.stack([self._memo.likelihood(  # one reading's row, shared by the beliefs
+                (name, model, k_max, grid.structure, (key,), "log"),
+                lambda i=i: model.joint_likelihood(dist.sets, probs[i:i + 1],
+                                                   outcomes[i:i + 1], log=True))
+                for i, key in enumerate(keys[lo:lo + chunk], start=lo)])
+            epoch = epoch.add(ll)
         new = rfs.RFSDistribution._from_canonical(dist.n_cells, dist.max_size,
                                                   epoch.probabilities())
-        self._epochs[name] = (epoch, new.version)
-        return new
+        return new, epoch
 
     # ---- grid adaptation (Sec. V-A, Fig. 3) -------------------------------------------------
     def adapt(self) -> tuple[int, int]:

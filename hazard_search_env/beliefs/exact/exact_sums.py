@@ -46,7 +46,8 @@ def quantize_log_likelihood(log_likelihood) -> tuple[np.ndarray, np.ndarray]:
     Parameters
     ----------
     log_likelihood : array_like, shape (n, S)
-        ``log P(o_i | X_s)`` of reading ``i`` for set ``s``; ``-inf`` where it is 0.
+        ``log P(o_i | X_s)`` of reading ``i`` for set ``s``; ``-inf`` where it is 0; at
+        most ``2^12 - 1`` readings (:meth:`EpochPosterior.add` takes any number, in chunks).
 
     Returns
     -------
@@ -112,10 +113,19 @@ class EpochPosterior:
         """The epoch with readings of ``log_likelihood (n, S)`` added (see
         :func:`quantize_log_likelihood`).  Raises ``ValueError`` when no set stays alive (the
         update is undefined) and ``OverflowError`` before an integer sum could overflow."""
+        ll = np.asarray(log_likelihood, dtype=np.float64)
+        if ll.ndim != 2 or ll.shape[1] != self.sums.shape[0]:
+            raise ValueError(f"log_likelihood must have shape (n, S), {self.sums.shape[0]} "
+                             f"columns (sets), got shape {ll.shape}")
+        epoch = self
+        for lo in range(0, max(ll.shape[0], 1), _MAX_BATCH):  # chunks: the integers never wrap
+            epoch = epoch._add(ll[lo:lo + _MAX_BATCH])
+        return epoch
+
+    def _add(self, log_likelihood) -> EpochPosterior:
+        """:meth:`add` of at most ``_MAX_BATCH`` readings.  Subtracting the maximum after each
+        chunk is exact and commutes with later additions, so chunking changes no bit."""
         total, dead = quantize_log_likelihood(log_likelihood)
-        if total.shape != self.sums.shape:
-            raise ValueError(f"log_likelihood must have {self.sums.shape[0]} columns (sets), "
-                             f"got {total.shape[0]}")
         dead = self.dead | dead
         if dead.all():
             raise ValueError("the readings' likelihood is zero on every set with positive "

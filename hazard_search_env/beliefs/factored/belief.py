@@ -71,7 +71,7 @@ from hazard_search_env.core.grids import LocalRows, RegularGrid
 from hazard_search_env.core.models import TruncatedGaussian
 from hazard_search_env.core.numerics import binary_entropy
 from hazard_search_env.core.pixels import PixelGrid
-from hazard_search_env.core.world import Measurement
+from hazard_search_env.core.world import Measurement, new_readings
 
 __all__ = ["FactoredBelief", "RowMemo", "reading_informations", "prior_mean"]
 
@@ -269,31 +269,22 @@ class FactoredBelief:
         :data:`EVENT_GROUP` in key order; duplicates (seen before, or repeated in the batch)
         are skipped.  ``adapt`` is accepted for the protocol; the grids are fixed.
         """
-        new: list[Measurement] = []
-        for m in measurements:
-            if m.key not in self.keys:
-                self.keys.add(m.key)
-                new.append(m)
+        new, batch, q, z, f = new_readings(measurements, self.keys)  # checked, nothing changed
         h0 = self.entropy()
         if not new:
             return IncorporateResult(0, h0, h0, h0, 0, 0)
-        self.log.extend(new)
-        batch = sorted(new, key=lambda m: m.key)
-        for name in ("z", "f"):
-            bad = {getattr(m, name) for m in batch} - {0, 1}
-            if bad:
-                raise ValueError(f"measurement {name} must be 0 or 1, got {sorted(bad, key=repr)}")
-        q = np.array([m.position for m in batch], dtype=np.float64)
-        z = np.array([m.z for m in batch], dtype=bool)
-        f = np.array([m.f for m in batch], dtype=bool)
         c = self.config
-        self._r, _ = _binary_update(self._r, self.hazard_rows(q), f, c.p_f)
-        working = ~f
+        r, _ = _binary_update(self._r, self.hazard_rows(q), f, c.p_f)  # new arrays: all or
+        working = ~f  # nothing is kept until both are computed
+        p, hp = self._p, self._hp
         if working.any():
-            self._p, touched = _binary_update(self._p, self.target_rows(q[working]), z[working],
-                                              c.p_fp)
-            self._hp = self._hp.copy()
-            self._hp[touched] = binary_entropy(self._p[touched], floor=1e-300)
+            p, touched = _binary_update(self._p, self.target_rows(q[working]), z[working],
+                                        c.p_fp)
+            hp = hp.copy()
+            hp[touched] = binary_entropy(p[touched], floor=1e-300)
+        self._r, self._p, self._hp = r, p, hp
+        self.keys.update(m.key for m in new)
+        self.log.extend(new)
         self._changed()
         h1 = self.entropy()
         return IncorporateResult(len(new), h0, h1, h1, 0, 0)
