@@ -53,3 +53,31 @@ def check_scalar(name: str, value, *, low=None, high=None, low_open=False, high_
         rb = ")" if high_open or high is None else "]"
         raise ValueError(f"{name} must lie in {lb}{lo}, {hi}{rb}, got {value!r}")
     return v
+
+
+def real_array(name: str, value) -> np.ndarray:
+    """``value`` as a fresh float64 array if it holds real numbers only, else ``ValueError``.
+
+    Refused: strings (even ones that look like numbers), bytes, bools, complex numbers,
+    dicts and sets, object and masked arrays (a mask would be ignored).  Numpy scalars and
+    nested lists or tuples of numbers are accepted.
+    """
+    def bad(what):
+        return ValueError(f"{name} must hold real numbers, got {what}")
+
+    if isinstance(value, np.ma.MaskedArray):
+        raise bad("a masked array (its mask would be ignored)")
+    stack = [value]
+    while stack:  # bools and strings hide inside lists: np.asarray would convert them
+        v = stack.pop()
+        if isinstance(v, (str, bytes, bool, np.bool_, dict, set, frozenset)):
+            raise bad(f"{type(v).__name__} {v!r}"[:120])
+        if isinstance(v, (list, tuple)):
+            stack.extend(v)
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise bad(type(value).__name__) from exc
+    if arr.dtype.kind not in "iuf":
+        raise bad(f"dtype {arr.dtype}")
+    return np.array(arr, dtype=np.float64)

@@ -31,7 +31,8 @@ START_LAYOUTS = ("arc", "lattice")
 
 
 def _number(name, value, integer=False):
-    """``value`` as a Python int (``integer``) or float, numpy scalars included; bools refused."""
+    """``value`` as a Python int (``integer``) or float (its declared type), numpy scalars
+    included; bools, strings and arrays refused."""
     if isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be {'an integer' if integer else 'a number'}, "
                          f"got {value!r}")
@@ -41,23 +42,44 @@ def _number(name, value, integer=False):
         return int(value)
     if not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a number, got {value!r}")
-    return int(value) if isinstance(value, (int, np.integer)) else float(value)
+    return value
+
+
+def _range_text(low, high, low_open, high_open) -> str:
+    lb = "(" if (low_open or low is None) else "["
+    rb = ")" if (high_open or high is None) else "]"
+    return f"{lb}{'-inf' if low is None else low}, {'inf' if high is None else high}{rb}"
 
 
 def check_range(name, value, low=None, high=None, low_open=False, high_open=False, integer=False):
-    """Check ``value`` and return it as a Python number (numpy scalars are accepted)."""
+    """Check ``value`` and return it as a Python ``int`` (``integer``) or ``float``; numpy
+    scalars are accepted, an integer too large for a float is refused by its range."""
     value = _number(name, value, integer)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+    rng = _range_text(low, high, low_open, high_open)
+    if not integer:
+        try:
+            value = float(value)
+        except OverflowError:  # an int beyond the float range: outside any finite bound
+            raise ValueError(f"{name} must lie in {rng}, got an integer of "
+                             f"{len(str(abs(int(value))))} digits") from None
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    # Python compares int with float exactly (no conversion): huge ints are just out of range
     too_low = low is not None and (value <= low if low_open else value < low)
     too_high = high is not None and (value >= high if high_open else value > high)
     if too_low or too_high:
-        lb = "(" if (low_open or low is None) else "["
-        rb = ")" if (high_open or high is None) else "]"
-        lo = "-inf" if low is None else low
-        hi = "inf" if high is None else high
-        raise ValueError(f"{name} must lie in {lb}{lo}, {hi}{rb}, got {value!r}")
+        shown = repr(value) if not integer or abs(value) < 10**30 else (
+            f"an integer of {len(str(abs(value)))} digits")
+        raise ValueError(f"{name} must lie in {rng}, got {shown}")
     return value
+
+
+def _choice(name, value, allowed) -> str:
+    """``value`` as a ``str`` if it is one of ``allowed`` (a numpy string scalar is a string;
+    an array of one is not)."""
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
+    return str(value)
 
 
 @dataclass(frozen=True)
@@ -194,9 +216,11 @@ class HazardSearchConfig:
 
     def __post_init__(self) -> None:
         kind = kinds.get(self.belief)
-        if self.start_layout not in START_LAYOUTS:
-            raise ValueError(f"start_layout must be one of {START_LAYOUTS}, got "
-                             f"{self.start_layout!r}")
+        object.__setattr__(self, "belief", str(self.belief))
+        for name, allowed in (("start_layout", START_LAYOUTS), ("prior", PRIORS),
+                              ("refine_rule", REFINE_RULES), ("approximation", APPROXIMATIONS),
+                              ("reward_mode", REWARD_MODES)):
+            object.__setattr__(self, name, _choice(name, getattr(self, name), allowed))
         lim = kind.field_limits
         low_len = limits.MIN_LENGTHS
 
@@ -255,8 +279,6 @@ class HazardSearchConfig:
         r("p_fp", 0, 1, low_open=True, high_open=True)
         r("p_f", 0, 1, low_open=True, high_open=True)
         r("sample_spacing", low_len["sample_spacing"], self.hazard_sigma / 2)
-        if self.prior not in PRIORS:
-            raise ValueError(f"prior must be one of {PRIORS}, got {self.prior!r}")
         for name in ("root_cells", "hazard_cells"):
             nx, ny = getattr(self, name)
             check_range(f"{name}[0]", nx, 1, lim[name], integer=True)
@@ -268,8 +290,6 @@ class HazardSearchConfig:
         r("max_leaves", max(n_root, 1), lim["max_leaves"], integer=True)
         r("tau_o", 0, 1, low_open=True, high_open=True)
         r("tau_e", 0, self.tau_o, low_open=True, high_open=True)
-        if self.refine_rule not in REFINE_RULES:
-            raise ValueError(f"refine_rule must be one of {REFINE_RULES}, got {self.refine_rule!r}")
         r("conserving_multi_share", 0, 1, high_open=True)
         length("step_size")
         length("epsilon")
@@ -277,20 +297,48 @@ class HazardSearchConfig:
         r("comm_drop_prob", 0, 1)
         r("comm_delay", 0, lim["comm_delay"], integer=True)
         r("comm_radio_failure_prob", 0, 1)
-        if self.approximation not in APPROXIMATIONS:
-            raise ValueError(
-                f"approximation must be one of {APPROXIMATIONS}, got {self.approximation!r}"
-            )
         r("max_cycles", 1, lim["max_cycles"], integer=True)
-        if self.reward_mode not in REWARD_MODES:
-            raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
         r("failure_penalty", 0)
         r("confidence_entropy", 0, low_open=True)
         r("metrics_every", 1, lim["metrics_every"], integer=True)
         r("memory_budget", 0, lim["memory_budget"], low_open=True)
+        self._check_placements()
         parts = self.memory_estimate()
         if parts["total"] > self.memory_budget:
             raise ValueError(limits.budget_error(self, parts, self.memory_budget))
+
+    def _check_placements(self) -> None:
+        """Refuse truths that can never be drawn (the rejection sampling at reset would only
+        fail): more targets than fit ``max(target_min_separation, min_leaf_size)`` apart,
+        more hazards than fit ``hazard_radius`` apart, or no room ``hazard_base_clearance``
+        from the base (:func:`placement_capacity`)."""
+        n_t = self.max_targets if self.n_targets is None else self.n_targets
+        sep = max(self.target_min_separation, self.min_leaf_size)
+        cap = placement_capacity(self.width, self.height, sep)
+        if n_t > cap:
+            name = "max_targets" if self.n_targets is None else "n_targets"
+            raise ValueError(
+                f"{name}={n_t} targets cannot be placed max(target_min_separation, "
+                f"min_leaf_size)={sep:g} m apart in a {self.width:g} x {self.height:g} m world "
+                f"(at most {cap} fit); lower {name} or target_min_separation")
+        n_h = self.max_hazards if self.n_hazards is None else self.n_hazards
+        if n_h == 0:
+            return
+        name = "max_hazards" if self.n_hazards is None else "n_hazards"
+        bx, by = self.base_station
+        far = max(math.hypot(x - bx, y - by) for x in (0.0, self.width) for y in (0.0,
+                                                                                   self.height))
+        if far <= self.hazard_base_clearance:
+            raise ValueError(
+                f"hazard_base_clearance={self.hazard_base_clearance:g} m leaves no room for "
+                f"hazards: every point of the world is within {far:.4g} m of the base station "
+                f"(with {name}={n_h}); lower hazard_base_clearance")
+        cap = placement_capacity(self.width, self.height, self.hazard_radius)
+        if n_h > cap:
+            raise ValueError(
+                f"{name}={n_h} hazards cannot be placed hazard_radius={self.hazard_radius:g} m "
+                f"apart in a {self.width:g} x {self.height:g} m world (at most {cap} fit); "
+                f"lower {name} or hazard_radius")
 
     def memory_estimate(self) -> dict[str, int]:
         """Upper estimate in bytes of what an env of this config allocates, by part
@@ -377,22 +425,44 @@ class HazardSearchConfig:
         return dataclasses.replace(self, **changes)
 
 
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def placement_capacity(width: float, height: float, d: float) -> int:
+    """At most how many points of a ``width x height`` rectangle are pairwise ``>= d`` apart:
+    Oler's bound for a convex region of area ``A`` and perimeter ``P``,
+    ``n <= 2 A / (sqrt(3) d^2) + P / (2 d) + 1`` (N. Oler, Can. Math. Bull. 4, 1961)."""
+    a, per = width * height, 2.0 * (width + height)
+    return int(math.floor(2.0 * a / (math.sqrt(3.0) * d * d) + per / (2.0 * d) + 1.0 + 1e-9))
+
+
 def _pair(name: str, value, kind) -> tuple:
-    try:
-        a, b = value
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a pair, got {value!r}") from exc
+    """A tuple, list or 1-D array of two numbers (a dict or a set has no order: refused)."""
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise ValueError(f"{name} must be a pair (a tuple or list of 2 numbers), got {value!r}")
+    a, b = value
     if kind is int:
         for v in (a, b):
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
                 raise ValueError(f"{name} must hold integers, got {value!r}")
         return (int(a), int(b))
+    out = []
     for v in (a, b):
         if (isinstance(v, (bool, np.bool_))
-                or not isinstance(v, (int, float, np.integer, np.floating))
-                or not math.isfinite(v)):
+                or not isinstance(v, (int, float, np.integer, np.floating))):
             raise ValueError(f"{name} must hold finite numbers, got {value!r}")
-    return (float(a), float(b))
+        try:
+            v = float(v)
+        except OverflowError:
+            v = math.inf
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must hold finite numbers, got {_short(value)}")
+        out.append(v)
+    return tuple(out)
 
 
 def __getattr__(name: str):

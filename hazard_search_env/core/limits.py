@@ -37,7 +37,7 @@ COMMON = {
 
 #: Smallest lengths that keep ``d^2 / sigma^2`` and the lattice counts finite.
 MIN_LENGTHS = {"sensor_sigma": 1e-3, "hazard_sigma": 1e-3, "sample_spacing": 1e-3,
-               "min_leaf_size": 1e-3}
+               "min_leaf_size": 1e-3, "sensor_radius": 1e-3, "hazard_radius": 1e-3}
 
 
 def field_limits(belief: str = "exact") -> dict[str, float]:

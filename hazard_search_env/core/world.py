@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hazard_search_env.core._validation import as_float_array
+from hazard_search_env.core._validation import as_float_array, real_array
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.control import displacement
 
@@ -81,6 +81,19 @@ def new_readings(measurements, seen) -> tuple[list[Measurement], list[Measuremen
     z = np.array([m.z for m in batch], dtype=bool)  # 0/1, checked above
     f = np.array([m.f for m in batch], dtype=bool)
     return new, batch, q, z, f
+
+
+def _far_from_all(p: np.ndarray, points: np.ndarray, sep: float) -> bool:
+    """``all(np.linalg.norm(p - a) >= sep for a in points)``, decided at once for the clear
+    cases and one point at a time (the same arithmetic) within rounding of ``sep``."""
+    dx = points[:, 0] - p[0]
+    dy = points[:, 1] - p[1]
+    d2 = dx * dx + dy * dy
+    if d2.min() < (sep * (1 - 1e-9)) ** 2:
+        return False
+    if d2.min() >= (sep * (1 + 1e-9)) ** 2:
+        return True
+    return all(np.linalg.norm(p - a) >= sep for a in points)
 
 
 def start_positions(config: HazardSearchConfig, n: int | None = None) -> np.ndarray:
@@ -158,10 +171,9 @@ class World:
     def _check_points(self, name, pts, max_n):
         """``pts`` as a fresh ``(N, 2)`` float array inside the world with ``N <= max_n``."""
         try:
-            arr = np.array(pts, dtype=np.float64)  # a copy, always
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name} must be an array of (x, y) points, got "
-                             f"{type(pts).__name__}") from exc
+            arr = real_array(name, pts)  # a copy, always
+        except ValueError as exc:
+            raise ValueError(f"{name} must be an array of (x, y) points: {exc}") from None
         arr = np.zeros((0, 2)) if arr.size == 0 else as_float_array(name, arr, ndim=2, last=2)
         c = self.config
         if max_n is not None and len(arr) > max_n:
@@ -196,29 +208,41 @@ class World:
         c = self.config
         n = self.rng.integers(1, c.max_targets + 1) if c.n_targets is None else c.n_targets
         sep = max(c.target_min_separation, c.min_leaf_size)
-        return self._rejection_sample(n, lambda p, acc: all(
-            np.linalg.norm(p - a) >= sep for a in acc))
+        return self._rejection_sample("targets", n, sep, None, 0.0,
+                                      "max(target_min_separation, min_leaf_size)")
 
     def _draw_hazards(self) -> np.ndarray:
         c = self.config
         n = self.rng.integers(0, c.max_hazards + 1) if c.n_hazards is None else c.n_hazards
-        base = np.asarray(c.base_station)
-        return self._rejection_sample(
-            n, lambda p, acc: np.linalg.norm(p - base) >= c.hazard_base_clearance
-            and all(np.linalg.norm(p - a) >= c.hazard_radius for a in acc))
+        return self._rejection_sample("hazards", n, c.hazard_radius,
+                                      np.asarray(c.base_station), c.hazard_base_clearance,
+                                      "hazard_radius, hazard_base_clearance")
 
-    def _rejection_sample(self, n, ok) -> np.ndarray:
+    #: Uniform draws the rejection sampling takes at most per reset (then a ``ValueError``);
+    #: each is checked against the accepted points at once, so the cap costs well under 1 s.
+    MAX_PLACEMENT_DRAWS = 10_000
+
+    def _rejection_sample(self, what, n, sep, base, clearance, fields) -> np.ndarray:
+        """``n`` uniform points, each ``>= sep`` from those before and ``>= clearance`` from
+        ``base`` (if given), in at most :attr:`MAX_PLACEMENT_DRAWS` draws."""
         c = self.config
-        acc: list[np.ndarray] = []
-        for _ in range(10_000):
-            if len(acc) == n:
+        acc = np.empty((n, 2))
+        k = 0
+        for _ in range(self.MAX_PLACEMENT_DRAWS):
+            if k == n:
                 break
             p = self.rng.uniform([0.0, 0.0], [c.width, c.height])
-            if ok(p, acc):
-                acc.append(p)
-        if len(acc) < n:
-            raise ValueError("could not place the true targets/hazards with the given spacing")
-        return np.array(acc).reshape(-1, 2)
+            if base is not None and not np.linalg.norm(p - base) >= clearance:
+                continue
+            if k and not _far_from_all(p, acc[:k], sep):
+                continue
+            acc[k] = p
+            k += 1
+        if k < n:
+            raise ValueError(f"could not place {n} true {what} with the given spacing ({fields})"
+                             f" in {self.MAX_PLACEMENT_DRAWS} draws; lower the count or the "
+                             "spacing")
+        return acc.reshape(-1, 2)
 
     # ---- dynamics and sensing -----------------------------------------------------------------
     def move(self, actions: np.ndarray) -> None:

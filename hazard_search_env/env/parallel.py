@@ -12,6 +12,7 @@ from pettingzoo import ParallelEnv
 
 from hazard_search_env.beliefs.protocol import Belief, IncorporateResult
 from hazard_search_env.core import kinds
+from hazard_search_env.core._validation import real_array
 from hazard_search_env.core.comms import Communication, disk_adjacency, disk_neighbors
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.metrics import ospa_and_gospa
@@ -252,18 +253,25 @@ class HazardSearchParallelEnv(ParallelEnv):
             raise ValueError(f"actions must be a dict agent -> action, got {type(actions)}")
         a = np.zeros((self.config.n_robots, 2), dtype=np.float64)
         for agent, act in actions.items():
-            i = self._check_agent(agent)
-            try:
-                arr = np.asarray(act, dtype=np.float64).reshape(-1)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"action of {agent} must be 2 numbers, got "
-                                 f"{type(act).__name__} {act!r}") from exc
-            if arr.shape != (2,):
-                raise ValueError(f"action of {agent} must have shape (2,), got {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"action of {agent} must be finite, got {arr}")
-            a[i] = np.clip(arr, -1.0, 1.0)
+            a[self._check_agent(agent)] = self.check_action(agent, act)
         return a
+
+    def check_action(self, agent: str, action) -> np.ndarray:
+        """``action`` of ``agent`` as the action space declares it, clipped to the box, as a
+        float64 ``(2,)``: 2 real numbers of shape ``(2,)``, finite, else a ``ValueError``
+        naming the agent (strings, bools, complex, object or masked arrays and other shapes,
+        ``(2, 1)`` and ``(1, 2)`` included, are refused)."""
+        self._check_agent(agent)
+        try:
+            arr = real_array("it", action)
+        except ValueError as exc:
+            raise ValueError(f"action of {agent} must be 2 numbers (the action space is "
+                             f"Box(-1, 1, (2,), float32)): {exc}") from None
+        if arr.shape != (2,):
+            raise ValueError(f"action of {agent} must have shape (2,), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"action of {agent} must be finite, got {arr}")
+        return np.clip(arr, -1.0, 1.0)
 
     def step(self, actions: dict):
         a = self._actions_array(actions)
@@ -415,7 +423,9 @@ class HazardSearchParallelEnv(ParallelEnv):
 
     def known_robots(self, i: int) -> np.ndarray:
         """Indices of the other robots robot ``i`` knows of now (within ``R_c``)."""
-        return disk_neighbors(self.world.positions, i, self.config.comm_radius)
+        if self.world is None:
+            raise RuntimeError("known_robots() called before reset()")
+        return disk_neighbors(self.world.positions, self._check_index(i), self.config.comm_radius)
 
     def view(self, agent: str) -> RobotView:
         """What robot ``agent`` knows now, read-only: the input of a belief-based policy."""
