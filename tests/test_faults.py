@@ -259,7 +259,8 @@ def test_batch_invariant_env_episode_is_deterministic_and_close_to_the_default()
     a = run(steps=40, seed=3, comm_drop_prob=0.3, comm_delay=1, batch_invariant=True)
     b = run(steps=40, seed=3, comm_drop_prob=0.3, comm_delay=1, batch_invariant=True)
     assert fingerprint(a) == fingerprint(b)
-    with pytest.raises(ValueError, match="batch_invariant=True is not supported by belief='factored'"):
+    with pytest.raises(ValueError,
+                       match="batch_invariant=True is not supported by belief='factored'"):
         HazardSearchConfig(belief="factored", batch_invariant=True)
     with pytest.raises(ValueError, match="batch_invariant must be a bool"):
         HazardSearchConfig(batch_invariant=1)

@@ -1,4 +1,4 @@
-"""The batched simulator (issue 20): ``num_envs`` hazard-search episodes with factored beliefs
+"""The batched simulator: ``num_envs`` hazard-search episodes with factored beliefs
 stepped together in torch (``make_vec``), the same model as the ``ParallelEnv`` under
 ``belief="factored"``; see ``docs/vector.md``.
 
