@@ -1,4 +1,4 @@
-"""Rollouts on every core: :class:`~agents.ppo.ParallelEnvVecEnv` split over worker processes.
+"""Rollouts on every core: :class:`~agents.vec_env.ParallelEnvVecEnv` split over worker processes.
 
 ``SubprocParallelVecEnv(env_fns, workers=2)`` gives the same slots, observations, rewards,
 dones, infos and seeds as ``ParallelEnvVecEnv(env_fns)`` (tested bit for bit), with the env
@@ -22,7 +22,7 @@ __all__ = ["SubprocParallelVecEnv"]
 
 
 def _worker(remote, parent_remote, payload: bytes) -> None:
-    from agents.ppo import ParallelEnvVecEnv
+    from agents.vec_env import ParallelEnvVecEnv
 
     parent_remote.close()
     fns, offset = cloudpickle.loads(payload)
@@ -65,12 +65,12 @@ def _worker(remote, parent_remote, payload: bytes) -> None:
 
 
 class SubprocParallelVecEnv(VecEnv):
-    """:class:`~agents.ppo.ParallelEnvVecEnv` with its env copies in worker processes.
+    """:class:`~agents.vec_env.ParallelEnvVecEnv` with its env copies in worker processes.
 
     Parameters
     ----------
     env_fns : callables that build the parallel envs (one per env copy).
-    seed_offset : as in :class:`~agents.ppo.ParallelEnvVecEnv`.
+    seed_offset : as in :class:`~agents.vec_env.ParallelEnvVecEnv`.
     workers : number of processes (default: one per env copy); copy ``k`` runs in worker
         ``k % workers``.
     start_method : ``multiprocessing`` start method (default ``"forkserver"`` where available,

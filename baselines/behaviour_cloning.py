@@ -20,8 +20,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.learned_features import block_slices
-from agents.learned_net import DeepSetPolicyNet
+from agents.learned.features import block_slices
+from agents.learned.net import DeepSetPolicyNet
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.env.observation import ObservationLayout
 

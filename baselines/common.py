@@ -1,19 +1,22 @@
-"""Shared pieces of the scripts: policy specs, ``--config key=value`` parsing, one episode."""
+"""Shared pieces of the scripts: ``--config key=value`` parsing, help formatting, one episode.
+
+Policy specs live in :mod:`agents.registry` (building a policy needs nothing of the scripts);
+``make_policy``, ``check_policy_spec``, ``policy_specs_help`` and ``POLICY_SPECS`` are
+re-exported here, the same objects, for the scripts and old imports.
+"""
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from agents.heuristics import LawnmowerPolicy, RandomPolicy
 from agents.mi_gradient import MIGradientPolicy
+from agents.registry import POLICY_SPECS, check_policy_spec, make_policy, policy_specs_help
 from hazard_search_env.beliefs.exact import information
 from hazard_search_env.core.comms import disk_adjacency
 from hazard_search_env.core.config import HazardSearchConfig
@@ -22,37 +25,11 @@ from hazard_search_env.env.parallel import HazardSearchParallelEnv
 from hazard_search_env.env.views import RobotView
 
 __all__ = ["make_policy", "check_policy_spec", "policy_specs_help", "POLICY_SPECS", "HelpFormatter",
-           "parse_overrides", "EpisodeResult", "run_episode", "ff_clique_cut"]
+           "parse_overrides", "EpisodeResult", "run_episode", "ff_clique_cut", "QUICK"]
 
-
-#: The built-in policy specs, for ``--help`` texts and error messages.
-POLICY_SPECS = {
-    "mi_gradient[:ff|full|sn|pw|fi][:noplanner]": "the reference MI-gradient controller "
-                                                  "(default method: the config's "
-                                                  "approximation, ff; noplanner: without its "
-                                                  "critical-point planner, as in the paper)",
-    "random": "uniform random motion",
-    "lawnmower[:SPACING]": "each robot sweeps its strip in lanes SPACING m apart (default: "
-                           "2 sigma of the sensor model)",
-    "ppo:DIR": "a PPO model saved by train-ppo (e.g. ppo:models/ppo_default)",
-    "learned:DIR": "a decentralized deep-set policy trained by imitate (e.g. "
-                   "learned:models/learned_default)",
-    "rllib:DIR": "an RLlib checkpoint written by train-rllib (needs the rllib extra)",
-    "package.module:ClassName": "your own policy class, built without arguments, with "
-                                "reset(seed) and act(views, observations)",
-}
-
-
-def policy_specs_help(width: int = 92) -> str:
-    """The specs of :data:`POLICY_SPECS`, one per entry, wrapped, for an ``--help`` epilog."""
-    import textwrap
-
-    key = max(len(k) for k in POLICY_SPECS)
-    lines = []
-    for k, v in POLICY_SPECS.items():
-        lines.extend(textwrap.wrap(v, width, initial_indent=f"  {k:<{key}}  ",
-                                   subsequent_indent=" " * (key + 4)))
-    return "\n".join(lines)
+#: The tiny config of every script's ``--quick`` run (tests and smoke runs).
+QUICK = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
+             max_targets=2, max_hazards=1, hazard_cells=(4, 4), hazard_base_clearance=2.0)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -62,116 +39,6 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescript
         if action.default is None or action.default is False or action.default == []:
             return action.help
         return super()._get_help_string(action)
-
-
-BUILTIN = ("mi_gradient", "random", "lawnmower", "ppo", "learned", "rllib")
-
-
-def _user_policy(spec: str):
-    """``package.module:ClassName``: import the module, build the class without arguments and
-    check that the result has the policy interface."""
-    import importlib
-
-    module_name, _, cls_name = spec.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as err:
-        raise ValueError(f"policy {spec!r}: cannot import module {module_name!r} ({err}); known "
-                         f"specs: {', '.join(POLICY_SPECS)}") from err
-    cls = getattr(module, cls_name, None)
-    if cls is None:
-        raise ValueError(f"policy {spec!r}: module {module_name!r} has no {cls_name!r}")
-    if not callable(cls):
-        raise ValueError(f"policy {spec!r}: {cls_name!r} is not a class")
-    try:
-        policy = cls()
-    except TypeError as err:
-        raise ValueError(f"policy {spec!r}: {cls_name}() must build without arguments "
-                         f"({err})") from err
-    missing = [m for m in ("reset", "act") if not callable(getattr(policy, m, None))]
-    if missing:
-        raise ValueError(f"policy {spec!r}: {cls_name} lacks {' and '.join(missing)}(); the "
-                         "interface is reset(seed) and act(views, observations) -> {agent: "
-                         "action} (agents.base.Policy)")
-    if not isinstance(getattr(policy, "name", None), str):
-        with contextlib.suppress(AttributeError):  # a slotted or frozen class keeps its own
-            policy.name = spec
-    return policy
-
-
-def make_policy(spec: str):
-    """Build a policy from a spec (:data:`POLICY_SPECS`): ``mi_gradient[:ff|full|sn|pw|fi]``
-    (without a method: the config's ``approximation``), ``random``, ``lawnmower[:SPACING]``,
-    ``ppo:DIR`` (a model saved by ``baselines.train_ppo``), ``learned:DIR`` (a model saved by
-    ``baselines.imitate``), ``rllib:DIR`` (a checkpoint of
-    ``baselines.train_rllib``) or ``package.module:ClassName`` (a class of yours built without
-    arguments that implements the policy interface of :mod:`agents.base`)."""
-    name, sep, param = spec.partition(":")
-    if name == "mi_gradient":
-        parts = param.split(":") if param else []
-        planner = "noplanner" not in parts
-        rest = [x for x in parts if x != "noplanner"]
-        if len(rest) > 1:
-            raise ValueError(f"policy {spec!r}: mi_gradient takes a method and/or noplanner")
-        return MIGradientPolicy(rest[0] if rest else None, planner=planner)
-    if name == "random":
-        return RandomPolicy()
-    if name == "lawnmower":
-        if not param:
-            return LawnmowerPolicy(None)
-        try:
-            spacing = float(param)
-        except ValueError as err:
-            raise ValueError(f"policy {spec!r}: lawnmower's spacing must be a number of "
-                             f"metres, got {param!r}") from err
-        if not spacing > 0:
-            raise ValueError(f"policy {spec!r}: lawnmower's spacing must be > 0 m, got {param}")
-        return LawnmowerPolicy(spacing)
-    if name == "ppo":
-        from agents.ppo import PPOPolicy
-
-        if not param:
-            raise ValueError("ppo needs a model directory: ppo:DIR")
-        return PPOPolicy.load(param)
-    if name == "learned":
-        from agents.learned import LearnedPolicy
-
-        if not param:
-            raise ValueError("learned needs a model directory: learned:DIR")
-        return LearnedPolicy.load(param)
-    if name == "rllib":
-        if not param:
-            raise ValueError("rllib needs a training directory or checkpoint: rllib:DIR")
-        from agents.rllib import RLlibPolicy
-
-        return RLlibPolicy.load(param)
-    if sep and param.isidentifier() and all(p.isidentifier() for p in name.split(".")):
-        return _user_policy(spec)
-    raise ValueError(f"unknown policy {spec!r}; known: {', '.join(POLICY_SPECS)}")
-
-
-def check_policy_spec(spec: str) -> None:
-    """Fail early, naming the spec, on a spec that cannot work; models are not loaded (the
-    evaluation workers do that)."""
-    name, _, param = spec.partition(":")
-    if name == "ppo":
-        if not param or not Path(param).is_dir():
-            raise ValueError(f"policy {spec!r}: no PPO model directory {param!r}")
-    elif name == "learned":
-        if not param or not (Path(param) / "weights.pt").is_file():
-            raise ValueError(f"policy {spec!r}: no learned model directory {param!r} (with "
-                             "weights.pt)")
-    elif name == "rllib":
-        from agents.rllib import module_path
-
-        if not param:
-            raise ValueError("rllib needs a training directory or checkpoint: rllib:DIR")
-        try:
-            module_path(param)
-        except FileNotFoundError as err:
-            raise ValueError(f"policy {spec!r}: {err}") from err
-    else:
-        make_policy(spec)
 
 
 def parse_overrides(items: list[str] | None, scenario: str = "paper") -> dict:

@@ -43,6 +43,7 @@ from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.scenarios.presets import SCENARIOS
 
 from .common import (
+    QUICK,
     HelpFormatter,
     check_policy_spec,
     make_policy,
@@ -57,9 +58,6 @@ COLUMNS = ["policy", "seed", "final_ospa", "failures", "final_entropy", "cardina
 
 #: The OSPA cut-off c (m) of the env's metrics: OSPA lies in [0, c].
 OSPA_C = 10.0
-
-QUICK = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
-             max_targets=2, max_hazards=1, hazard_cells=(4, 4), hazard_base_clearance=2.0)
 
 
 def _one(args: tuple) -> tuple[dict, np.ndarray]:
@@ -248,7 +246,7 @@ def _run_ray(jobs, address: str | None, workers: int, advance) -> dict:
     except ImportError as err:
         raise SystemExit("--backend ray needs Ray: pip install -e '.[rllib]' -c "
                          "constraints-rllib.txt (after torch==2.13.0)") from err
-    from .train_rllib import init_ray
+    from .ray_cluster import init_ray
 
     started = init_ray(address, workers)
     try:

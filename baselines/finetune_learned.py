@@ -6,8 +6,8 @@ Example::
         --out out/learned_ft
 
 Every robot of every env copy is one slot of :class:`~agents.ppo.ParallelEnvVecEnv` over
-:class:`~agents.learned_rl.FeatureObsEnv` (observations: the learned policy's inputs), so one
-shared PPO actor (the deep-set net of ``--init``, :mod:`agents.learned_rl`) acts for all robots;
+:class:`~agents.learned.rl.FeatureObsEnv` (observations: the learned policy's inputs), so one
+shared PPO actor (the deep-set net of ``--init``, :mod:`agents.learned.rl`) acts for all robots;
 the critic is a 64-unit layer on the same features.  The reward is the env's (each robot's
 expected information gain minus the failure penalty), normalized by ``VecNormalize``
 (rewards only: the net standardizes its inputs with its own frozen statistics).  Training worlds
@@ -66,14 +66,14 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from agents.learned_rl import (
+    from agents.learned.rl import (
         FeatureObsEnv,
         add_clone_term,
         init_from,
         policy_kwargs_for,
         to_net,
     )
-    from agents.ppo import ParallelEnvVecEnv
+    from agents.vec_env import ParallelEnvVecEnv
 
     args = build_parser().parse_args(argv)
     torch.set_num_threads(1)

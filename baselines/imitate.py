@@ -47,8 +47,7 @@ from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.scenarios.presets import SCENARIOS
 
 from .behaviour_cloning import TrainSettings, split_by_seed, train
-from .common import HelpFormatter, parse_overrides, run_episode
-from .evaluate import QUICK
+from .common import QUICK, HelpFormatter, parse_overrides, run_episode
 from .imitation_data import concat, load_dataset, rollout_job, save_dataset
 
 __all__ = ["main", "build_parser", "collect", "evaluate_learner"]

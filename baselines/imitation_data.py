@@ -2,7 +2,7 @@
 robot-step labelled with the reference's action, saved as ``.npz`` next to its config.
 
 One episode (:func:`rollout`) runs the env from ``reset(seed)``; at every step each robot's
-inputs are the features of :mod:`agents.learned_features` (computed from its own view) and its
+inputs are the features of :mod:`agents.learned.features` (computed from its own view) and its
 label is the action :class:`~agents.mi_gradient.MIGradientPolicy` takes on the same views (the
 reference keeps its own critical-point mode along the visited states).  The robot then moves by
 the reference's action with probability ``beta`` and by the learner's otherwise (DAgger's
@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.learned import LearnedPolicy, unit_actions
-from agents.learned_features import FeatureExtractor
+from agents.learned.features import FeatureExtractor
 from agents.mi_gradient import MIGradientPolicy
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.env.parallel import HazardSearchParallelEnv

@@ -185,7 +185,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
 def make_configs(args: Args) -> tuple[HazardSearchConfig, HazardSearchConfig]:
     """``(train_config, eval_config)``: the config as given (evaluation), and the training env's
     (with ``shared_belief`` if asked, OSPA only at the episode's last step)."""
-    from .evaluate import QUICK
+    from .common import QUICK
 
     overrides = parse_overrides(args.config)
     if args.quick:

@@ -32,7 +32,8 @@ from pathlib import Path
 
 from hazard_search_env.core.config import HazardSearchConfig
 
-from .common import HelpFormatter, parse_overrides
+from .common import QUICK, HelpFormatter, parse_overrides
+from .ray_cluster import init_ray
 
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
@@ -73,8 +74,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def env_config(args) -> HazardSearchConfig:
-    from .evaluate import QUICK
-
     overrides = parse_overrides(args.config)
     if args.quick:
         overrides = {**QUICK, "max_cycles": 25, **overrides}
@@ -122,26 +121,6 @@ def _result_row(it: int, result: dict, t0: float) -> dict:
         "episode_len_mean": runners.get("episode_len_mean", ""),
         "wall_s": round(time.perf_counter() - t0, 2),
     }
-
-
-def init_ray(address: str | None, num_cpus: int | None = None) -> bool:
-    """Connect to ``address`` (shipping the project's packages) or start a local Ray; returns
-    whether a Ray was started or joined here (and so should be shut down)."""
-    import ray
-
-    if ray.is_initialized():
-        return False
-    kwargs: dict = {"include_dashboard": False, "log_to_driver": False}
-    if address:
-        import agents
-        import baselines
-        import hazard_search_env
-
-        kwargs["runtime_env"] = {"py_modules": [hazard_search_env, agents, baselines]}
-        ray.init(address=address, **kwargs)
-    else:  # a local Ray on the loopback interface only
-        ray.init(num_cpus=num_cpus, _node_ip_address="127.0.0.1", **kwargs)
-    return True
 
 
 def train(args) -> Path:

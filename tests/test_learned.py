@@ -12,8 +12,8 @@ torch = pytest.importorskip("torch")
 
 from agents.base import Policy  # noqa: E402
 from agents.learned import LearnedPolicy, batch_arrays, batch_inputs  # noqa: E402
-from agents.learned_features import NEIGHBOUR_DIM, FeatureExtractor, self_size  # noqa: E402
-from agents.learned_net import DeepSetPolicyNet  # noqa: E402
+from agents.learned.features import NEIGHBOUR_DIM, FeatureExtractor, self_size  # noqa: E402
+from agents.learned.net import DeepSetPolicyNet  # noqa: E402
 from baselines import evaluate, imitate  # noqa: E402
 from baselines.behaviour_cloning import TrainSettings, reflection, split_by_seed, train  # noqa: E402
 from baselines.common import check_policy_spec, make_policy  # noqa: E402
@@ -196,8 +196,8 @@ def test_finetune_starts_at_the_clone_and_saves_a_learned_dir(tmp_path):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
-    from agents.learned_rl import FeatureObsEnv, init_from, policy_kwargs_for, split_flat, to_net
-    from agents.ppo import ParallelEnvVecEnv
+    from agents.learned.rl import FeatureObsEnv, init_from, policy_kwargs_for, split_flat, to_net
+    from agents.vec_env import ParallelEnvVecEnv
     from baselines import finetune_learned
 
     cfg = HazardSearchConfig(**QUICK, max_cycles=8)
@@ -294,8 +294,8 @@ def test_the_clone_term_keeps_ppo_near_the_clone():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
-    from agents.learned_rl import FeatureObsEnv, add_clone_term, init_from, policy_kwargs_for
-    from agents.ppo import ParallelEnvVecEnv
+    from agents.learned.rl import FeatureObsEnv, add_clone_term, init_from, policy_kwargs_for
+    from agents.vec_env import ParallelEnvVecEnv
 
     torch.set_num_threads(1)
     cfg = HazardSearchConfig(**QUICK, max_cycles=8)

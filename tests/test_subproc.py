@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.ppo import ParallelEnvVecEnv
 from agents.subproc import SubprocParallelVecEnv
+from agents.vec_env import ParallelEnvVecEnv
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 SMALL = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,

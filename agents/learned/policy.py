@@ -1,9 +1,9 @@
 """A decentralized, permutation-invariant learned policy (trained by imitation of the reference).
 
 Each robot acts from its own view and observation only: the features of
-:mod:`agents.learned_features` (the env's observation, an egocentric entropy raster and a few
+:mod:`agents.learned.features` (the env's observation, an egocentric entropy raster and a few
 local vector features of its own belief) and one row per robot it knows of (within ``R_c``),
-pooled by the deep set of :mod:`agents.learned_net`.  Nothing depends on the team size or the
+pooled by the deep set of :mod:`agents.learned.net`.  Nothing depends on the team size or the
 world size, so one model runs with 1 to 64 robots and in every scenario.  The action is the unit
 vector along the network's output (the reference's actions are unit vectors ``g / |g|``).
 
@@ -32,9 +32,9 @@ import torch
 
 from hazard_search_env.core.config import HazardSearchConfig
 
-from .base import check_trained_config, views_for
-from .learned_features import NEIGHBOUR_DIM, FeatureExtractor
-from .learned_net import DeepSetPolicyNet, NumpyForward
+from ..base import check_trained_config, views_for
+from .features import NEIGHBOUR_DIM, FeatureExtractor
+from .net import DeepSetPolicyNet, NumpyForward
 
 __all__ = ["LearnedPolicy", "batch_arrays", "batch_inputs", "unit_actions", "CONFIG_FILE",
            "NET_FILE", "WEIGHTS_FILE", "NORM_FILE", "META_FILE"]
@@ -72,7 +72,7 @@ def unit_actions(out: np.ndarray) -> np.ndarray:
 
 
 class LearnedPolicy:
-    """The network of :mod:`agents.learned_net` as a policy of :mod:`agents.base`.
+    """The network of :mod:`agents.learned.net` as a policy of :mod:`agents.base`.
 
     Parameters
     ----------
@@ -106,7 +106,7 @@ class LearnedPolicy:
 
     def predict(self, selfs: list[np.ndarray], nbrs: list[np.ndarray]) -> np.ndarray:
         """The network's raw outputs ``(B, 2)`` for prepared inputs (the numpy forward pass
-        of :class:`~agents.learned_net.NumpyForward`; :meth:`predict_torch` is the same in
+        of :class:`~agents.learned.net.NumpyForward`; :meth:`predict_torch` is the same in
         torch)."""
         return self.fast(*batch_arrays(selfs, nbrs))
 

@@ -5,12 +5,12 @@ Two adapters:
 * :class:`FeatureObsEnv` wraps a hazard-search parallel env so that each agent's observation is
   its learned-policy input, flattened: the self features, the neighbour rows zero-padded to
   ``K = n_robots - 1`` and their mask (``[x (D), nbr (K * 4), mask (K)]``).  With it the
-  project's :class:`~agents.ppo.ParallelEnvVecEnv` gives one slot per robot (parameter sharing).
+  project's :class:`~agents.vec_env.ParallelEnvVecEnv` gives one slot per robot (parameter sharing).
 * :class:`DeepSetExtractor` is an SB3 features extractor holding a
-  :class:`~agents.learned_net.DeepSetPolicyNet` and returning its head's hidden layer, so that
+  :class:`~agents.learned.net.DeepSetPolicyNet` and returning its head's hidden layer, so that
   PPO's ``action_net`` (a linear layer) is the net's last layer.  :func:`init_from` copies a
   trained net into a PPO model and :func:`to_net` copies the fine-tuned weights back into a
-  net that :class:`~agents.learned.LearnedPolicy` saves and loads as usual.
+  net that :class:`~agents.learned.policy.LearnedPolicy` saves and loads as usual.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from .learned_features import NEIGHBOUR_DIM, FeatureExtractor, self_size
-from .learned_net import DeepSetPolicyNet
+from .features import NEIGHBOUR_DIM, FeatureExtractor, self_size
+from .net import DeepSetPolicyNet
 
 __all__ = ["FeatureObsEnv", "DeepSetExtractor", "init_from", "to_net", "split_flat",
            "add_clone_term", "CloneTermOptimizer"]
