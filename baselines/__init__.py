@@ -1,4 +1,8 @@
-"""Runnable scripts: the paper's trial, Table I / Fig. 5, evaluation and training.
+"""Runnable scripts: the paper's trial, Table I / Fig. 5, evaluation and training, and the
+evaluation harness (``common.run_episode``, which alone may see the ground truth).
+
+May import ``hazard_search_env`` and ``agents`` (policies are built by ``agents.registry``);
+nothing imports ``baselines`` but its own modules, the tests and the benchmarks.
 
 Importing the package (which ``python -m baselines.NAME`` and the ``hazard-search`` command do
 before anything else) asks numpy's BLAS for one thread unless the environment already says
