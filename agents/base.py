@@ -29,9 +29,9 @@ from hazard_search_env.env.views import RobotView
 
 __all__ = ["OBS_FIELDS", "Policy", "check_trained_config", "config_of", "unwrap", "views_for"]
 
-#: Config fields that change what an observation means (its size, scaling or geometry).  A learned
-#: policy evaluated on a config that differs in one of these gets a warning (an error, for the
-#: size).
+#: Config fields that change what an observation means (its size, scaling or geometry).  A PPO
+#: policy evaluated on a config that differs from its training config in one of these is refused
+#: (``ValueError``); a policy built to generalize names its own, shorter, tuple.
 OBS_FIELDS = ("width", "height", "sensor_radius", "hazard_cells", "max_cycles", "comm_radius",
               "max_targets", "max_hazards")
 
@@ -76,18 +76,25 @@ def config_of(source) -> HazardSearchConfig | None:
 
 
 def check_trained_config(name: str, views, size: int, expected: int,
-                         trained: HazardSearchConfig | None, checked: set) -> None:
+                         trained: HazardSearchConfig | None, checked: set,
+                         fields: tuple[str, ...] = OBS_FIELDS, strict: bool = True) -> None:
     """A learned policy's guard: raise if the observation ``size`` is not the ``expected`` one,
-    and warn once per env config (remembered in ``checked``) that differs from the ``trained``
-    config in an :data:`OBS_FIELDS` field."""
+    and, once per env config (remembered in ``checked``), if it differs from the ``trained``
+    config in one of ``fields`` (a ``ValueError`` naming the fields and both values; with
+    ``strict=False`` a warning)."""
     if size != expected:
         raise ValueError(f"observation size {size} does not match the policy's {expected}; "
                          "evaluate on the config it was trained on (see its config.json)")
     config = config_of(views)
     if config is None or trained is None or config in checked:
         return
-    checked.add(config)
-    diff = [f for f in OBS_FIELDS if getattr(config, f) != getattr(trained, f)]
+    diff = {f: (getattr(config, f), getattr(trained, f)) for f in fields
+            if getattr(config, f) != getattr(trained, f)}
     if diff:
-        warnings.warn(f"{name}: env config differs from the training config in {diff}",
-                      stacklevel=4)
+        text = ", ".join(f"{f}={env!r} (trained: {tr!r})" for f, (env, tr) in diff.items())
+        msg = (f"{name}: env config differs from the training config in {sorted(diff)}: {text}; "
+               "evaluate on the config it was trained on (see its config.json)")
+        if strict:
+            raise ValueError(msg)
+        warnings.warn(msg, stacklevel=4)
+    checked.add(config)

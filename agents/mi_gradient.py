@@ -5,8 +5,8 @@ belief, its own position and the positions of the robots it currently knows of (
 ``R_c``).  The control is the gradient of ``I[V_C, Z_C]`` with respect to ``q_i`` under the
 selected approximation (the config's ``approximation`` unless a method is given: ``"ff"`` by
 default, Alg. 2, or ``"full"``, ``"sn"``, ``"pw"``, ``"fi"``), asked of the belief
-(:meth:`~hazard_search_env.beliefs.protocol.Belief.information_gradient`), which uses the same information
-code as the env's reward.  The action ``g / (|g| + eps)`` makes the env
+(:meth:`~hazard_search_env.beliefs.protocol.Belief.information_gradient`), which uses the same
+information code as the env's reward.  The action ``g / (|g| + eps)`` makes the env
 move the robot by ``k g / (|g| + eps)``, exactly eq. 23.  Hazard avoidance comes only from the
 model: a failed sensor gives no information, so the gradient points away from likely hazards.
 

@@ -12,9 +12,12 @@ callbacks (periodic checkpoints and task evaluation, the learning curve), ``lear
 
 It writes into ``--out``:
 
-- ``model.zip``, ``vecnormalize.pkl``, ``config.json`` (the config the model was trained on),
-  ``meta.json`` (arguments, steps, wall time): load with ``agents.ppo.PPOPolicy.load(DIR)`` or
-  evaluate with ``python -m baselines.evaluate --policies ppo:DIR``;
+- ``policy.json``, ``policy.pt``, ``normalization.npz``, ``config.json`` (the config the model
+  was trained on), ``meta.json`` (arguments, steps, wall time): data files, load with
+  ``agents.ppo.PPOPolicy.load(DIR)`` or evaluate with ``python -m baselines.evaluate
+  --policies ppo:DIR``;
+- ``model.zip``, ``vecnormalize.pkl``: SB3's own files (pickles, trusted: only ``--init-from``
+  reads them);
 - ``best/``: the same files for the checkpoint with the lowest periodic-evaluation final OSPA;
 - ``progress.csv`` (one row per rollout), ``evals.csv`` (one row per evaluation) and
   ``learning_curve.png``;
@@ -46,7 +49,9 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from agents.ppo import (
     MODEL_FILE,
+    POLICY_FILE,
     VECNORM_FILE,
+    WEIGHTS_FILE,
     ParallelEnvVecEnv,
     PPOPolicy,
     RasterFeaturesExtractor,
@@ -82,8 +87,8 @@ class Args:
     """train on the centralized shared-belief variant (faster steps); evaluation still runs the
     config as given"""
     init_from: str = ""
-    """continue from a saved policy directory (its model.zip and vecnormalize.pkl); the network
-    arguments below are then taken from the saved model"""
+    """continue from a saved training directory (its model.zip and vecnormalize.pkl, which are
+    unpickled: a directory you trust); the network arguments below are then taken from it"""
     policy: str = "mlp"
     """network: 'mlp' (MLP over the flat observation) or 'cnn' (agents.ppo.RasterFeaturesExtractor
     over the named rasters, then an MLP)"""
@@ -152,7 +157,8 @@ def _field_docs(cls) -> dict[str, str]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         description="Train a parameter-shared PPO policy (stable-baselines3).",
-        epilog="writes OUT/model.zip, OUT/vecnormalize.pkl, OUT/config.json, OUT/meta.json, "
+        epilog="writes OUT/policy.json, OUT/policy.pt, OUT/normalization.npz, OUT/config.json, "
+               "OUT/meta.json, OUT/model.zip and OUT/vecnormalize.pkl (for --init-from), "
                "OUT/best/, OUT/progress.csv, OUT/evals.csv, OUT/learning_curve.png and "
                "OUT/checkpoints/ (OUT/tb/ with --tensorboard); evaluate with: hazard-search "
                "evaluate --policies ppo:OUT",
@@ -406,7 +412,8 @@ def main(argv: list[str] | None = None) -> PPO:
     model = train(args)
     print(json.dumps({"out": args.out, "timesteps": model.num_timesteps}))
     out = Path(args.out)
-    print(f"wrote {out / MODEL_FILE}, {out / VECNORM_FILE}, {out / 'config.json'}, "
+    print(f"wrote {out / POLICY_FILE}, {out / WEIGHTS_FILE}, {out / MODEL_FILE}, "
+          f"{out / VECNORM_FILE}, {out / 'config.json'}, "
           f"{out / 'meta.json'}, {out / 'learning_curve.png'}, {out / 'progress.csv'} (and "
           f"best/, checkpoints/); evaluate with: hazard-search evaluate --policies ppo:{out}")
     return model

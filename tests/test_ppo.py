@@ -8,7 +8,6 @@ import json
 import os
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -163,8 +162,9 @@ def test_train_script_and_evaluate_smoke(tmp_path):
            "--out", str(out), *FAST, "--eval-freq", "128", "--eval-episodes", "1",
            "--checkpoint-freq", "128"]
     subprocess.run(cmd, check=True, cwd=ROOT, env=env, capture_output=True, timeout=120)
-    for name in ("model.zip", "vecnormalize.pkl", "config.json", "meta.json", "progress.csv",
-                 "evals.csv", "learning_curve.png", "best/model.zip",
+    for name in ("policy.json", "policy.pt", "normalization.npz", "model.zip", "vecnormalize.pkl",
+                 "config.json", "meta.json", "progress.csv", "evals.csv", "learning_curve.png",
+                 "best/policy.pt", "best/model.zip",
                  "checkpoints/ppo_256_steps.zip", "checkpoints/ppo_vecnormalize_256_steps.pkl"):
         assert (out / name).stat().st_size > 0, name
     saved = HazardSearchConfig.from_dict(json.loads((out / "config.json").read_text()))
@@ -172,7 +172,8 @@ def test_train_script_and_evaluate_smoke(tmp_path):
     assert json.loads((out / "meta.json").read_text())["timesteps"] == 256
 
     cmd = [sys.executable, "-m", "baselines.evaluate", "--policies", f"ppo:{out},random",
-           "--quick", "--seeds", "1", "--workers", "1", "--out", str(tmp_path / "eval")]
+           "--quick", "--steps", "25", "--seeds", "1", "--workers", "1", "--out",
+           str(tmp_path / "eval")]  # the training horizon (t / max_cycles is observed)
     subprocess.run(cmd, check=True, cwd=ROOT, env=env, capture_output=True, timeout=120)
     with open(tmp_path / "eval" / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -204,19 +205,17 @@ def test_train_script_and_evaluate_smoke(tmp_path):
         np.testing.assert_array_equal(a1[a], a2[a])
     while env_.agents:
         obs, *_ = env_.step(policy.act(env_, obs))
-    # the observation does not depend on the world or the grids: another world runs (with a
-    # warning); another sensor radius (the egocentric rasters' size) raises
+    # another world has the same observation size but another meaning (x / W, t / max_cycles):
+    # refused, naming the field and both values; another sensor radius changes the size
     big = HazardSearchParallelEnv(HazardSearchConfig())
-    with pytest.warns(UserWarning, match="width"):
-        acts = policy.act(big, big.reset(seed=0)[0])
-    assert set(acts) == set(big.agents)
+    with pytest.raises(ValueError, match=r"width=20\.0 \(trained: 10\.0\)"):
+        policy.act(big, big.reset(seed=0)[0])
     with pytest.raises(ValueError, match="observation size"):
         odd = HazardSearchParallelEnv(saved.replace(sensor_radius=4.0))
         policy.act(odd, odd.reset(seed=0)[0])
     other = HazardSearchParallelEnv(saved.replace(max_cycles=7))
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        policy.act(other, other.reset(seed=0)[0])
-    assert any("max_cycles" in str(w.message) for w in caught)
+    for _ in range(2):  # refused every time, not only the first
+        with pytest.raises(ValueError, match="max_cycles"):
+            policy.act(other, other.reset(seed=0)[0])
     with pytest.raises(FileNotFoundError, match="train_ppo"):
         PPOPolicy.load(tmp_path / "missing")

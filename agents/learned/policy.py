@@ -7,16 +7,17 @@ pooled by the deep set of :mod:`agents.learned.net`.  Nothing depends on the tea
 world size, so one model runs with 1 to 64 robots and in every scenario.  The action is the unit
 vector along the network's output (the reference's actions are unit vectors ``g / |g|``).
 
-A model lives in a directory (:meth:`LearnedPolicy.save`, :meth:`LearnedPolicy.load`):
+A model lives in a directory (:meth:`LearnedPolicy.save`, :meth:`LearnedPolicy.load`) of data
+files only: loading unpickles nothing and checks every file (:mod:`agents.model_files`), so a
+bad one raises a ``ValueError`` naming the file, the field and what was expected:
 
 =======================  ========================================================================
 file                     content
 =======================  ========================================================================
-``config.json``          the :class:`~hazard_search_env.core.config.HazardSearchConfig` it was trained
-                         on
+``config.json``          the env config it was trained on (a ``HazardSearchConfig``)
 ``net.json``             the network's sizes (``self_dim``, ``nbr_dim``, widths, clip)
-``weights.pt``           the network's ``state_dict`` (torch)
-``normalization.npz``    ``mean`` and ``std`` of the self features (training data; applied frozen)
+``weights.pt``           the network's ``state_dict`` (torch, read with ``weights_only=True``)
+``normalization.npz``    ``mean`` and ``std`` (> 0) of the self features, applied frozen
 ``meta.json``            the training report (commands, seeds, labels, wall time, curves), optional
 =======================  ========================================================================
 """
@@ -32,12 +33,20 @@ import torch
 
 from hazard_search_env.core.config import HazardSearchConfig
 
+from .. import model_files as mf
 from ..base import check_trained_config, views_for
-from .features import NEIGHBOUR_DIM, FeatureExtractor
+from .features import NEIGHBOUR_DIM, FeatureExtractor, self_size
 from .net import DeepSetPolicyNet, NumpyForward
 
-__all__ = ["LearnedPolicy", "batch_arrays", "batch_inputs", "unit_actions", "CONFIG_FILE",
-           "NET_FILE", "WEIGHTS_FILE", "NORM_FILE", "META_FILE"]
+__all__ = ["LearnedPolicy", "batch_arrays", "batch_inputs", "unit_actions", "read_net_spec",
+           "LEARNED_FIELDS", "CONFIG_FILE", "NET_FILE", "WEIGHTS_FILE", "NORM_FILE", "META_FILE"]
+
+#: The config fields the learned policy's inputs are built on in absolute units: an env that
+#: differs from the training config in one of them is refused.  The world's size, the team
+#: size, the horizon and the target and hazard caps are not among them: the inputs are scaled
+#: by them, and the model is meant to run in every world (docs/learned.md).
+LEARNED_FIELDS = ("sensor_radius", "sensor_p_fn", "sensor_sigma", "hazard_p_s", "hazard_sigma",
+                  "hazard_radius", "comm_radius", "step_size")
 
 CONFIG_FILE = "config.json"
 NET_FILE = "net.json"
@@ -124,7 +133,7 @@ class LearnedPolicy:
         views = views_for(views, observations)
         selfs, nbrs = self.inputs(views, observations, agents)
         check_trained_config(self.name, views, selfs[0].shape[0], self.net.self_dim,
-                             self.config, self._checked)
+                             self.config, self._checked, fields=LEARNED_FIELDS)
         acts = unit_actions(self.predict(selfs, nbrs))
         return {a: acts[i] for i, a in enumerate(agents)}
 
@@ -149,23 +158,52 @@ class LearnedPolicy:
 
     @classmethod
     def load(cls, path: str | Path, threads: int | None = 1) -> LearnedPolicy:
-        """Load a model directory written by :meth:`save`; ``threads`` sets
+        """Load a model directory written by :meth:`save`, checking every file (see the module
+        docstring; a bad one raises a ``ValueError`` naming it); ``threads`` sets
         ``torch.set_num_threads`` (default 1; ``None`` leaves it alone)."""
         path = Path(path)
         if not (path / WEIGHTS_FILE).exists() or not (path / NET_FILE).exists():
             raise FileNotFoundError(f"no {WEIGHTS_FILE}/{NET_FILE} in {path}; train one with "
                                     "`python -m baselines.imitate --out DIR`")
+        config = mf.read_config(path / CONFIG_FILE) if (path / CONFIG_FILE).exists() else None
+        spec = read_net_spec(path / NET_FILE, config)
+        args = (spec["self_dim"], spec["nbr_dim"], tuple(spec["hidden"]),
+                tuple(spec["nbr_hidden"]), spec["head_hidden"], spec["clip"])
+        shapes = mf.count_parameters(lambda: DeepSetPolicyNet(*args), path / NET_FILE)
+        state = mf.read_state_dict(path / WEIGHTS_FILE, shapes, path / NET_FILE)
+        if not bool((state["std"] > 0).all()):
+            raise ValueError(f"{path / WEIGHTS_FILE}: field 'std' must be > 0 everywhere")
+        norm = None
+        if (path / NORM_FILE).exists():
+            d = spec["self_dim"]
+            norm = mf.read_arrays(path / NORM_FILE, {"mean": (d,), "std": (d,)},
+                                  positive=("std",))
         if threads is not None:
             torch.set_num_threads(int(threads))
-        spec = json.loads((path / NET_FILE).read_text())
-        net = DeepSetPolicyNet(spec["self_dim"], spec["nbr_dim"], tuple(spec["hidden"]),
-                               tuple(spec["nbr_hidden"]), spec["head_hidden"], spec["clip"])
-        net.load_state_dict(torch.load(path / WEIGHTS_FILE, map_location="cpu",
-                                       weights_only=True))
-        if (path / NORM_FILE).exists():
-            with np.load(path / NORM_FILE) as z:
-                net.set_normalization(z["mean"], z["std"])
-        config = None
-        if (path / CONFIG_FILE).exists():
-            config = HazardSearchConfig.from_dict(json.loads((path / CONFIG_FILE).read_text()))
+        net = DeepSetPolicyNet(*args)
+        net.load_state_dict(state)
+        if norm is not None:
+            net.set_normalization(norm["mean"], norm["std"])
         return cls(net, config=config, name=f"learned:{path}")
+
+
+def read_net_spec(path: Path, config: HazardSearchConfig | None = None) -> dict:
+    """``net.json``, checked: its fields, their types and ranges, and (with the training
+    ``config``) ``self_dim`` against the feature layout and ``nbr_dim`` against the neighbour
+    rows."""
+    spec = mf.read_json(path)
+    mf.check_keys(spec, path, {"self_dim", "nbr_dim", "hidden", "nbr_hidden", "head_hidden",
+                               "clip"})
+    out = {"self_dim": mf.int_field(spec, "self_dim", path, hi=2 ** 20),
+           "nbr_dim": mf.int_field(spec, "nbr_dim", path),
+           "hidden": mf.int_list_field(spec, "hidden", path),
+           "nbr_hidden": mf.int_list_field(spec, "nbr_hidden", path),
+           "head_hidden": mf.int_field(spec, "head_hidden", path),
+           "clip": mf.float_field(spec, "clip", path, lo=0.0, lo_open=True)}
+    if out["nbr_dim"] != NEIGHBOUR_DIM:
+        raise ValueError(f"{path}: field 'nbr_dim' must be {NEIGHBOUR_DIM} (the neighbour "
+                         f"rows of agents.learned.features), got {out['nbr_dim']}")
+    if config is not None and out["self_dim"] != self_size(config):
+        raise ValueError(f"{path}: field 'self_dim' must be {self_size(config)} (the feature "
+                         f"layout of its config.json), got {out['self_dim']}")
+    return out
