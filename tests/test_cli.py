@@ -15,6 +15,7 @@ from baselines.common import check_policy_spec, make_policy
 from hazard_search_env import hazard_search_v0
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.env.observation import ObservationLayout
+from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
@@ -124,19 +125,50 @@ class NoAct:
 
 
 def test_user_policy_class_from_the_command_line(tmp_path, monkeypatch):
-    (tmp_path / "my_policies.py").write_text(USER_MODULE)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    pol = make_policy("my_policies:Still")
-    assert type(pol).__name__ == "Still"
-    rows = evaluate.main(["--quick", "--policies", "my_policies:Still,random", "--seeds", "1",
+    """The README's example spec runs through ``evaluate``: its rows are the user class's own
+    episodes (equal to running the class directly, unlike random motion's), and a class that
+    never moves leaves every robot where it started."""
+    from baselines.common import QUICK, run_episode
+    from examples.my_policies import Still
+
+    monkeypatch.chdir(ROOT)
+    spec = "examples.my_policies:Still"
+    pol = make_policy(spec)
+    assert isinstance(pol, Still) and pol.name == "still"
+    rows = evaluate.main(["--quick", "--policies", f"{spec},random", "--seeds", "2",
                           "--workers", "1", "--out", str(tmp_path / "eval")])
-    assert [r["policy"] for r in rows] == ["my_policies:Still", "random"]
-    assert rows[0]["failures"] == 0 or rows[0]["failures"] >= 0
+    assert [r["policy"] for r in rows] == [spec, spec, "random", "random"]
+    config = HazardSearchConfig(**QUICK)
+    for row in rows:
+        policy = Still() if row["policy"] == spec else make_policy("random")
+        res, env = run_episode(config, policy, row["seed"], steps=15)
+        assert row["final_ospa"] == float(res.ospa[-1].mean())
+        assert row["final_entropy"] == float(res.entropy[-1].mean())
+        assert row["failures"] == res.failures and row["steps"] == 15
+        if row["policy"] == spec:  # never moved: a failed robot restarts at the base
+            start = HazardSearchParallelEnv(config)
+            start.reset(seed=row["seed"])
+            never_failed = env.world.failures == 0
+            moved = np.linalg.norm(env.world.positions - start.world.positions, axis=1)
+            assert never_failed.any() and np.all(moved[never_failed] == 0.0)
+    still = {r["seed"]: r["final_entropy"] for r in rows if r["policy"] == spec}
+    rand = {r["seed"]: r["final_entropy"] for r in rows if r["policy"] == "random"}
+    assert still != rand  # the spec was not resolved to another policy
     with open(tmp_path / "eval" / "results.csv") as fh:
         data = list(csv.DictReader(fh))
     assert list(data[0]) == evaluate.COLUMNS  # columns and their order unchanged
-    float(data[0]["final_ospa"])  # plain numbers
-    float(data[0]["wall_time_s"])
+    assert float(data[0]["final_ospa"]) == rows[0]["final_ospa"]
+
+
+def test_the_readme_names_a_user_policy_that_exists():
+    import importlib
+
+    text = (ROOT / "README.md").read_text()
+    specs = set(re.findall(r"--policies ([\w.]+:[A-Z]\w*)", text))
+    assert specs, "the README shows no user-class spec"
+    for spec in specs:
+        module, _, cls = spec.partition(":")
+        assert hasattr(importlib.import_module(module), cls), spec
 
 
 @pytest.mark.parametrize(("spec", "match"), [

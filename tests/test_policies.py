@@ -21,12 +21,25 @@ def test_policies_follow_the_interface():
         MIGradientPolicy("magic")
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])  # 7 of seeds 0..7 succeed; 3 does not
-def test_reference_policy_localizes_one_target_within_100_steps(seed):
+#: The localization seeds, fixed before looking at results, and the bar: at least 4 of the 6
+#: episodes reach a mean OSPA < 1 m within 100 steps.  (Today 5 of 6 do, 8 of seeds 0..9.)
+LOCALIZE_SEEDS = (0, 1, 2, 3, 4, 5)
+LOCALIZE_MIN = 4
+#: Background failures (p_f = 0.001 per robot and step, no hazards): 4 robots x 100 steps x 6
+#: episodes give 2.4 expected; more than mean + 3 sd (7) would mean the policy causes them.
+LOCALIZE_MAX_FAILURES = 7
+
+
+def test_reference_policy_localizes_one_target_within_100_steps():
     cfg = HazardSearchConfig(n_targets=1, n_hazards=0)
-    res, _ = run_episode(cfg, MIGradientPolicy(), seed, steps=100, options=EASY)
-    assert res.time_to_ospa(1.0) is not None and res.time_to_ospa(1.0) <= 100
-    assert res.failures <= 1  # no hazards: only the 0.1% background failures
+    hits, failures = [], 0
+    for seed in LOCALIZE_SEEDS:
+        res, _ = run_episode(cfg, MIGradientPolicy(), seed, steps=100, options=EASY)
+        hits.append(res.time_to_ospa(1.0))
+        failures += res.failures
+    reached = [t for t in hits if t is not None]
+    assert len(reached) >= LOCALIZE_MIN, hits
+    assert failures <= LOCALIZE_MAX_FAILURES, failures
 
 
 def test_reference_policy_loses_no_more_robots_than_lawnmower_around_a_hazard():
@@ -58,21 +71,100 @@ def test_reference_policy_moves_along_the_mi_gradient():
     assert after > before
 
 
-def test_lawnmower_sweeps_its_strip_and_random_is_seeded():
-    env = hazard_search_v0.parallel_env(n_robots=2, n_hazards=0, max_cycles=120)
-    obs, _ = env.reset(seed=0)
-    pol = LawnmowerPolicy()
-    pol.reset(0)
-    xs = []
+def _lawnmower_run(n_robots=2, steps=120, seed=0, policy=None, **cfg):
+    env = hazard_search_v0.parallel_env(n_robots=n_robots, n_hazards=0, max_cycles=steps, **cfg)
+    obs, _ = env.reset(seed=seed)
+    pol = policy or LawnmowerPolicy()
+    pol.reset(seed)
+    path, acts = [env.world.positions.copy()], []
     while env.agents:
-        obs, *_ = env.step(pol.act({a: env.view(a) for a in obs}, obs))
-        xs.append(env.world.positions[0, 0])
-    assert max(xs) <= env.config.width / 2 + 1e-9  # robot 0 stays in its strip
-    assert max(xs) - min(xs) > 5.0  # and sweeps lanes across it
-    r1, r2 = RandomPolicy(), RandomPolicy()
+        a = pol.act({x: env.view(x) for x in obs}, obs)
+        acts.append(np.stack([a[x] for x in env.possible_agents]))
+        obs, *_ = env.step(a)
+        path.append(env.world.positions.copy())
+    return env, np.array(path), np.array(acts)
+
+
+def test_lawnmower_covers_the_world():
+    """Within the time one sweep takes, every point of the world has been within 2 sigma (the
+    lane spacing) of some robot: the lanes leave no gap."""
+    env, path, _ = _lawnmower_run(n_robots=2, steps=130)
+    cfg = env.config
+    gx, gy = np.meshgrid(np.arange(0.5, cfg.width, 1.0), np.arange(0.5, cfg.height, 1.0))
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    seen = np.zeros(len(pts), dtype=bool)
+    for q in path.reshape(-1, 2):
+        seen |= np.linalg.norm(pts - q, axis=1) <= 2.0 * cfg.sensor_sigma
+    assert seen.mean() >= 0.99, seen.mean()
+    # and not by luck of the start: half the time covers clearly less
+    _, short, _ = _lawnmower_run(n_robots=2, steps=40)
+    seen_short = np.zeros(len(pts), dtype=bool)
+    for q in short.reshape(-1, 2):
+        seen_short |= np.linalg.norm(pts - q, axis=1) <= 2.0 * cfg.sensor_sigma
+    assert seen_short.mean() < 0.8
+
+
+@pytest.mark.parametrize("n_robots", [1, 2, 3])
+def test_lawnmower_stays_in_the_world_and_in_its_strip(n_robots):
+    # no background failures: a replaced robot restarts at the base, outside its strip
+    env, path, acts = _lawnmower_run(n_robots=n_robots, steps=150, p_f=1e-12)
+    assert env.world.failures.sum() == 0
+    cfg = env.config
+    assert np.all(path >= 0.0) and np.all(path[..., 0] <= cfg.width)
+    assert np.all(path[..., 1] <= cfg.height)
+    assert np.all(np.abs(acts) <= 1.0) and acts.dtype == np.float32
+    np.testing.assert_allclose(np.linalg.norm(acts, axis=-1), 1.0, rtol=1e-5)  # full speed
+    for i in range(n_robots):  # once in its strip (after leaving the base), robot i stays there
+        lo, hi = i * cfg.width / n_robots, (i + 1) * cfg.width / n_robots
+        x = path[:, i, 0]
+        inside = (x >= lo - 1e-9) & (x <= hi + 1e-9)
+        first = int(np.argmax(inside))
+        assert inside.any() and inside[first:].all(), (i, lo, hi)
+        assert x[first:].max() - x[first:].min() > 0.5 * (hi - lo)  # it sweeps across it
+
+
+def test_lawnmower_is_deterministic_and_reset_forgets_the_last_episode():
+    _, p1, a1 = _lawnmower_run(seed=4)
+    _, p2, a2 = _lawnmower_run(seed=4)
+    np.testing.assert_array_equal(a1, a2)
+    np.testing.assert_array_equal(p1, p2)
+    pol = LawnmowerPolicy()
+    _lawnmower_run(n_robots=3, seed=1, policy=pol)  # another team size first
+    _, p3, a3 = _lawnmower_run(seed=4, policy=pol)
+    np.testing.assert_array_equal(a1, a3)
+
+
+def test_lawnmower_lane_spacing_changes_the_route():
+    _, _, wide = _lawnmower_run(policy=LawnmowerPolicy(8.0), steps=60)
+    _, _, default = _lawnmower_run(steps=60)
+    assert not np.array_equal(wide, default)
+
+
+def test_random_policy_is_seeded_uniform_and_order_free():
+    obs = {f"robot_{i}": np.zeros(3) for i in range(4)}
+    r1, r2, r3 = RandomPolicy(), RandomPolicy(), RandomPolicy()
     r1.reset(3)
     r2.reset(3)
-    np.testing.assert_array_equal(r1.act({}, {"a": 0})["a"], r2.act({}, {"a": 0})["a"])
+    r3.reset(4)
+    seq1 = np.array([np.stack(list(r1.act(None, obs).values())) for _ in range(1000)])
+    seq2 = np.array([np.stack(list(r2.act(None, dict(reversed(obs.items()))).values()))
+                     for _ in range(1000)])
+    seq3 = np.array([np.stack(list(r3.act(None, obs).values())) for _ in range(1000)])
+    assert seq1.dtype == np.float32 and seq1.shape == (1000, 4, 2)
+    np.testing.assert_array_equal(np.sort(seq1, axis=None), np.sort(seq2, axis=None))
+    r1.reset(3)
+    again = r1.act(None, obs)
+    r2.reset(3)
+    shuffled = r2.act(None, dict(reversed(obs.items())))
+    for a in obs:  # the same agent gets the same draw whatever the dict order
+        np.testing.assert_array_equal(again[a], shuffled[a])
+    assert not np.array_equal(seq1, seq3)
+    assert np.all(np.abs(seq1) <= 1.0)
+    # uniform on [-1, 1]: mean 0 and variance 1/3, within 4 standard errors over 8000 draws
+    x = seq1.ravel().astype(np.float64)
+    assert abs(x.mean()) < 4 * np.sqrt(1 / 3 / x.size)
+    assert abs(x.var() - 1 / 3) < 4 * np.sqrt(4 / 45 / x.size)
+    assert np.histogram(x, bins=4, range=(-1, 1))[0].min() > 0.2 * x.size
 
 
 def test_critical_point_planner_goes_around_a_believed_hazard():

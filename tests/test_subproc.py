@@ -47,19 +47,41 @@ def test_subprocess_rollouts_equal_the_in_process_ones():
         ref.close()
 
 
-def test_ppo_learns_on_subprocess_rollouts():
-    import pytest
-
-    pytest.importorskip("stable_baselines3")
+def _train(venv, steps=64):
     import torch
     from stable_baselines3 import PPO
 
     torch.set_num_threads(1)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=2, seed=0, device="cpu")
+    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    model.learn(total_timesteps=steps)
+    return model, before
+
+
+def test_ppo_learns_on_subprocess_rollouts():
+    """PPO on the worker processes' rollouts learns exactly what it learns in process: the
+    same weights, bit for bit, after two updates, and they moved from the initial ones."""
+    import pytest
+
+    pytest.importorskip("stable_baselines3")
+    import torch
+
     sub = SubprocParallelVecEnv([_make] * 2, workers=2)
+    ref = ParallelEnvVecEnv([_make] * 2)
     try:
-        model = PPO("MlpPolicy", sub, n_steps=16, batch_size=32, n_epochs=1, seed=0,
-                    device="cpu")
-        model.learn(total_timesteps=64)
-        assert model.num_timesteps >= 64
+        a, a0 = _train(sub)
+        b, b0 = _train(ref)
     finally:
         sub.close()
+        ref.close()
+    # one rollout of 4 slots (2 envs x 2 robots) x 16 steps, then 2 epochs
+    assert a.num_timesteps == b.num_timesteps == 64 and a._n_updates == b._n_updates == 2
+    wa, wb = a.policy.state_dict(), b.policy.state_dict()
+    for k in wa:
+        assert torch.equal(a0[k], b0[k]), k  # the same start
+        assert torch.equal(wa[k], wb[k]), k  # the same updates from the same rollouts
+    moved = [k for k in wa if not torch.equal(wa[k], a0[k])]
+    assert "action_net.weight" in moved and "value_net.weight" in moved
+    obs = np.zeros((1, *sub.observation_space.shape), np.float32)
+    np.testing.assert_array_equal(a.predict(obs, deterministic=True)[0],
+                                  b.predict(obs, deterministic=True)[0])
