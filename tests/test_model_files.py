@@ -424,7 +424,7 @@ def _fuzz(kind: str, base: Path, load, files, tmp_path, examples: int) -> None:
 
     counter = iter(range(10 ** 9))
 
-    @settings(max_examples=examples, deadline=None, database=None,
+    @settings(max_examples=examples, deadline=None, database=None, derandomize=not os.environ.get("FUZZ_RANDOM"),
               suppress_health_check=list(HealthCheck))
     @given(name=st.sampled_from(files), mutation=_mutations())
     def run(name, mutation):
@@ -437,7 +437,11 @@ def _fuzz(kind: str, base: Path, load, files, tmp_path, examples: int) -> None:
         except ValueError as err:
             assert str(d) in str(err), err  # the message names the file
             return
-        acts = _acts(pol)  # a mutation that still loads gives finite actions in the box
+        try:  # a mutation that still loads gives finite actions in the box, or is refused
+            acts = _acts(pol)  # at act time (a config.json that is valid but another env's)
+        except ValueError as err:
+            assert str(d) in str(err) and "differs from the training config" in str(err), err
+            return
         for a in acts.values():
             assert a.shape == (2,) and np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0 + 1e-6)
         shutil.rmtree(d)
