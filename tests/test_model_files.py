@@ -424,7 +424,8 @@ def _fuzz(kind: str, base: Path, load, files, tmp_path, examples: int) -> None:
 
     counter = iter(range(10 ** 9))
 
-    @settings(max_examples=examples, deadline=None, database=None, derandomize=not os.environ.get("FUZZ_RANDOM"),
+    @settings(max_examples=examples, deadline=None, database=None,
+              derandomize=not os.environ.get("FUZZ_RANDOM"),  # FUZZ_RANDOM=1: explore anew
               suppress_health_check=list(HealthCheck))
     @given(name=st.sampled_from(files), mutation=_mutations())
     def run(name, mutation):

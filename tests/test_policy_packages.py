@@ -118,7 +118,7 @@ def test_no_import_cycle_in_agents_and_baselines():
     assert _cycles(_package_edges(GRAPH)) == []
 
 
-def test_agents_never_import_the_scripts():
+def test_agents_never_import_baselines_even_lazily():
     bad = {v: sorted(w for w in ws if w.startswith("baselines")) for v, ws in GRAPH.items()
            if v.startswith("agents")}
     assert {v: ws for v, ws in bad.items() if ws} == {}

@@ -183,10 +183,8 @@ def test_train_script_and_evaluate_smoke(tmp_path):
 
     from baselines.common import make_policy
 
-    with warnings.catch_warnings():  # evaluate's --steps 15 differs from the training length
-        warnings.filterwarnings("ignore", message=".*env config differs")
-        ref = replay(HazardSearchConfig(**QUICK, max_cycles=15), make_policy(f"ppo:{out}"),
-                     int(rows[0]["seed"]))
+    ref = replay(HazardSearchConfig(**QUICK, max_cycles=25), make_policy(f"ppo:{out}"),
+                 int(rows[0]["seed"]))
     assert float(rows[0]["final_ospa"]) == pytest.approx(ref["robots"], abs=1e-9)
     assert float(rows[0]["team_final_ospa"]) == pytest.approx(ref["team"], abs=1e-9)
 
