@@ -72,8 +72,11 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from hazard_search_env.beliefs.approximations import cap_nearest
-from hazard_search_env.beliefs.exact import information
+from hazard_search_env.beliefs.approximations import (
+    cap_nearest,
+    check_approximation,
+    renamed_method,
+)
 from hazard_search_env.core.comms import disk_adjacency
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.control import direction
@@ -165,9 +168,9 @@ class MIGradientPolicy:
 
     Parameters
     ----------
-    method : str, optional
+    approximation : str, optional
         The approximation of Sec. VI used for each robot's gradient; default: the env config's
-        ``approximation`` (``"ff"`` unless changed).
+        ``approximation`` (``"ff"`` unless changed).  ``method=`` is its deprecated name.
     grad_tol : float
         Gradient norm (nats / m) below which the robot is at a critical point.
     mi_tol : float
@@ -200,16 +203,27 @@ class MIGradientPolicy:
         Use the critical-point planner (default).  ``False`` is the paper's controller alone:
         eq. 23 everywhere, so a robot at a critical point stays there (spec
         ``mi_gradient[:METHOD]:noplanner``).
+    exposure_block : int
+        Lattice-node x log-entry products per block of the planner's sensor-exposure sum
+        (default ``2**20``; see :meth:`_exposure`).  Smaller blocks give the same sums up to
+        rounding.
     """
 
-    def __init__(self, method: str | None = None, grad_tol: float = 1e-4, mi_tol: float = 0.01,
+    def __init__(self, approximation: str | None = None, grad_tol: float = 1e-4,
+                 mi_tol: float = 0.01,
                  resume_factor: float = 2.0, distance_weight: float = 0.02,
                  risk_weight: float = 20.0, resolved_entropy: float = 0.05,
                  planner_spacing: float = 1.0, max_clique_robots: int | None = 8,
                  planner_max_side: int = 64, planner_cache: bool = True,
-                 planner: bool = True) -> None:
-        if method is not None and method not in information.METHODS:
-            raise ValueError(f"method must be one of {information.METHODS}, got {method!r}")
+                 planner: bool = True, exposure_block: int = _EXPOSURE_BLOCK, *,
+                 method: str | None = None) -> None:
+        method = renamed_method(approximation, method, "MIGradientPolicy")
+        if method is not None:
+            check_approximation(method)
+        if (isinstance(exposure_block, (bool, np.bool_))
+                or not isinstance(exposure_block, (int, np.integer)) or exposure_block < 1):
+            raise ValueError(f"exposure_block must be an integer >= 1, got {exposure_block!r}")
+        self.exposure_block = int(exposure_block)
         if max_clique_robots is not None and (
                 isinstance(max_clique_robots, (bool, np.bool_))
                 or not isinstance(max_clique_robots, (int, np.integer)) or max_clique_robots < 1):
@@ -219,7 +233,7 @@ class MIGradientPolicy:
         if not isinstance(planner, (bool, np.bool_)):
             raise ValueError(f"planner must be a bool, got {planner!r}")
         self.planner = bool(planner)
-        self.method = method
+        self.approximation = method
         self.name = "mi_gradient" if method is None else f"mi_gradient:{method}"
         if not self.planner:
             self.name += ":noplanner"
@@ -248,9 +262,14 @@ class MIGradientPolicy:
         self.last_mode = {}
         self._exposures = {}  # the logs start again (the other caches stay valid)
 
+    @property
+    def method(self) -> str | None:
+        """The older name of :attr:`approximation` (read-only)."""
+        return self.approximation
+
     def method_for(self, config: HazardSearchConfig) -> str:
         """The approximation used: the one given, else ``config.approximation``."""
-        return config.approximation if self.method is None else self.method
+        return config.approximation if self.approximation is None else self.approximation
 
     def clique_positions(self, view: RobotView) -> np.ndarray:
         """The robots given to the belief, ``(n, 2)``: row 0 the robot, then (at most
@@ -352,7 +371,7 @@ class MIGradientPolicy:
     def _exposure(self, agent: str, lat: _Lattice, e, cfg: HazardSearchConfig) -> np.ndarray:
         """``sum_t g_s(q_t, x)`` over the positions of the belief's log, for every node.
 
-        Summed in blocks of ``B = _EXPOSURE_BLOCK // N`` log entries, in log order: complete
+        Summed in blocks of ``B = exposure_block // N`` log entries, in log order: complete
         blocks are remembered per robot (the log only grows), the last partial block is
         summed afresh.  The result depends only on the log, not on when it was asked; while
         the log has at most ``B`` entries (the paper scenario) it is the one dense sum.
@@ -360,7 +379,7 @@ class MIGradientPolicy:
         log = tuple(e.log)
         nodes = lat.nodes
         n, size = len(nodes), len(log)
-        block = max(1, _EXPOSURE_BLOCK // n)
+        block = max(1, self.exposure_block // n)
         key = (lat.key, cfg.sensor_model)
         hit = self._exposures.get(agent) if self.planner_cache else None
         if hit is not None and (hit[0] != key or len(hit[1]) > size or log[:len(hit[1])] != hit[1]):

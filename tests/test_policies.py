@@ -17,8 +17,11 @@ HAZARD_BETWEEN = {"targets": [[9.0, 9.0]], "hazards": [[5.0, 5.0]]}
 def test_policies_follow_the_interface():
     for p in (MIGradientPolicy(), RandomPolicy(), LawnmowerPolicy(), make_policy("mi_gradient:pw")):
         assert isinstance(p, Policy)
-    with pytest.raises(ValueError, match="method"):
+    with pytest.raises(ValueError, match="approximation"):
         MIGradientPolicy("magic")
+    with pytest.warns(DeprecationWarning, match="approximation"):
+        old = MIGradientPolicy(method="pw")
+    assert old.approximation == "pw" == old.method and old.name == "mi_gradient:pw"
 
 
 #: The localization seeds, fixed before looking at results, and the bar: at least 4 of the 6
@@ -290,19 +293,14 @@ def test_planner_cache_gives_the_same_actions_as_recomputing():
     assert explored > 0  # the planner ran
     # coverage mode everywhere (no leaf counts as uncertain), exposure summed in small blocks
     cfg = HazardSearchConfig(n_targets=1, n_hazards=0, n_robots=2)
-    pols = [MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0),
-            MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0, planner_cache=False)]
-    import agents.mi_gradient as mg
-    old = mg._EXPOSURE_BLOCK
-    try:
-        mg._EXPOSURE_BLOCK = 400 * 3  # blocks of 3 log entries on the 20 x 20 lattice
-        assert _lockstep(cfg, pols, seed=1, steps=12) == 2 * 12
-    finally:
-        mg._EXPOSURE_BLOCK = old
+    block = 400 * 3  # blocks of 3 log entries on the 20 x 20 lattice
+    pols = [MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0, exposure_block=block),
+            MIGradientPolicy(resolved_entropy=10.0, mi_tol=10.0, planner_cache=False,
+                             exposure_block=block)]
+    assert _lockstep(cfg, pols, seed=1, steps=12) == 2 * 12
 
 
 def test_block_exposure_matches_the_dense_sum():
-    import agents.mi_gradient as mg
     cfg = HazardSearchConfig(n_targets=1, n_hazards=0, n_robots=2)
     env = hazard_search_v0.parallel_env(config=cfg)
     obs, _ = env.reset(seed=2)
@@ -314,12 +312,7 @@ def test_block_exposure_matches_the_dense_sum():
     dense = pol._exposure("robot_0", lat, view.belief, cfg)  # one block: the dense sum
     seen = np.array([m.position for m in view.belief.log])
     np.testing.assert_array_equal(dense, cfg.sensor_model(lat.nodes, seen).sum(axis=1))
-    old = mg._EXPOSURE_BLOCK
-    try:
-        mg._EXPOSURE_BLOCK = 400 * 4
-        blocks = pol._exposure("robot_1", lat, view.belief, cfg)
-    finally:
-        mg._EXPOSURE_BLOCK = old
+    blocks = MIGradientPolicy(exposure_block=400 * 4)._exposure("robot_1", lat, view.belief, cfg)
     np.testing.assert_allclose(blocks, dense, rtol=1e-12, atol=1e-12)
 
 
