@@ -38,7 +38,7 @@ from hazard_search_env.vector.information import InformationRule, reading_inform
 from hazard_search_env.vector.metrics import episode_metrics
 from hazard_search_env.vector.observe import observe
 from hazard_search_env.vector.random import PURPOSE, uniform
-from hazard_search_env.vector.rows import local_rows
+from hazard_search_env.vector.rows import Rows, local_rows
 from hazard_search_env.vector.spec import VecSpec
 from hazard_search_env.vector.truth import draw_truth, sense, starts
 from hazard_search_env.vector.update import event_update, quiet_update
@@ -69,6 +69,23 @@ def make_vec(num_envs: int, scenario: str = "paper", *, device: str | torch.devi
     env = VecHazardSearchEnv(config, num_envs, device=device, dtype=dtype, **opts)
     env.reset(seed=seed)
     return env
+
+
+def _flat(rows: Rows) -> Rows:
+    """``rows`` of ``(E, N)`` readings as ``(E * N)`` rows."""
+    w = rows.cells.shape[-1]
+    return Rows(rows.ix0.reshape(-1), rows.iy0.reshape(-1), rows.cells.reshape(-1, w),
+                rows.values.reshape(-1, w))
+
+
+def _take(tables: list[Rows], idx: torch.Tensor) -> Rows:
+    """Rows ``idx`` of the tables stacked one after the other."""
+    if len(tables) > 1:
+        t = Rows(*(torch.cat([getattr(r, f) for r in tables]) for f in
+                   ("ix0", "iy0", "cells", "values")))
+    else:
+        t = tables[0]
+    return Rows(t.ix0[idx], t.iy0[idx], t.cells[idx], t.values[idx])
 
 
 class VecHazardSearchEnv:
@@ -266,7 +283,7 @@ class VecHazardSearchEnv:
         adj, d = route(self.held, self.birth, t, near, failed)
         self.last_adjacency = adj
         # incorporate
-        self._incorporate(d)
+        self._incorporate(d, trow, hrow)
         if c.reward_mode == "mi":
             r = gain.clone()
         else:
@@ -304,27 +321,42 @@ class VecHazardSearchEnv:
     def _window(belief: torch.Tensor, rows) -> torch.Tensor:
         return torch.gather(belief, 2, rows.cells.clamp(min=0))
 
-    def _incorporate(self, d) -> None:
+    def _delivered_rows(self, d, trow: Rows, hrow: Rows) -> tuple[Rows, Rows]:
+        """Model rows of every delivered reading: a reading of this step from the rows of the
+        reward (the same position, computed once), an older one (a backlog) from one
+        evaluation per distinct reading, however many nodes it reaches."""
+        E, N, L = self.num_envs, self.n_robots, self.spec.max_cycles
+        src = d.env * N + d.sender
+        back = d.step != self.t[d.env]
+        tabs_t, tabs_h = [_flat(trow)], [_flat(hrow)]
+        if bool(back.any()):
+            key = src[back] * L + (d.step[back] - 1)
+            uk, inv = torch.unique(key, return_inverse=True)
+            pos = self.log_q.view(E * N * L, 2)[uk]
+            tabs_t.append(local_rows(self.spec.target, pos, self._tpat))
+            tabs_h.append(local_rows(self.spec.hazard, pos, self._hpat))
+            src = src.clone()
+            src[back] = E * N + inv
+        return _take(tabs_t, src), _take(tabs_h, src)
+
+    def _incorporate(self, d, trow: Rows, hrow: Rows) -> None:
         spec, c = self.spec, self.config
         N = self.n_robots
-        pos = self.log_q[d.env, d.sender, d.step - 1]  # (K, 2)
         zz = self.log_z[d.env, d.sender, d.step - 1]
         Pf = self.P.view(-1, spec.target.n_cells)
         Rf = self.R.view(-1, spec.hazard.n_cells)
-        # hazards: every delivered reading is a no-event (f = 0); notices are events
-        hr = local_rows(spec.hazard, pos, self._hpat)
+        tr, hr = self._delivered_rows(d, trow, hrow)
+        # hazards: every delivered reading is a no-event (f = 0); notices are events (the
+        # failure site is this step's position: the reward's rows)
         quiet_update(Rf, self._scratch_h, d.node, hr.cells, hr.values)
         if d.notice_env.numel():
-            npos = self.q[d.notice_env, d.notice_sender]
-            nr = local_rows(spec.hazard, npos, self._hpat)
+            nr = _take([_flat(hrow)], d.notice_env * N + d.notice_sender)
             event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
                          1.0 - c.p_f)
-        tr = local_rows(spec.target, pos, self._tpat)
         quiet = ~zz
         quiet_update(Pf, self._scratch_t, d.node[quiet], tr.cells[quiet], tr.values[quiet])
         event_update(Pf, spec.target, d.node[zz], tr.ix0[zz], tr.iy0[zz], tr.cells[zz],
                      tr.values[zz], 1.0 - c.p_fp)
-        del N
 
     def _replace(self, failed: torch.Tensor) -> None:
         N = self.n_robots

@@ -26,7 +26,15 @@ from hazard_search_env.beliefs.factored.subsets import LOG_FLOOR
 
 __all__ = ["InformationRule", "reading_information"]
 
-_ROW_CHUNK = 512
+#: Elements ``rows x window cells`` per block of the reward: the temporaries of one block
+#: (about 100 moments per entry, complex) then stay near the cache instead of growing with
+#: the number of environments (the per-env cost fell beyond 16 environments with 512 rows).
+ROW_BLOCK = 8192
+
+
+def row_chunk(width: int) -> int:
+    """Rows per block of :func:`reading_information` for windows of ``width`` cells."""
+    return max(1, ROW_BLOCK // max(width, 1))
 
 
 class InformationRule:
@@ -48,20 +56,71 @@ class InformationRule:
         wr_t = dt * c ** t / (t * (t - 1.0))
         yc = k_ap + 1j * quad.AP_Y
         wc_y = 2j * quad.AP_YW * c ** yc / (yc * (yc - 1.0))
+        # nodes whose terms are provably below TRUNC_TOL in all (|E[a^s]| <= E[a^Re s] <= 1,
+        # the terms of S enter H times w <= 1): dropped (module docstring)
+        keep_t = _keep(np.abs(wr_t))
+        keep_y = _keep(np.abs(wc_y))
+        self.dropped = {"ap_t": int((~keep_t).sum()), "ap_y": int((~keep_y).sum())}
         f = dict(device=device, dtype=dtype)
         cf = dict(device=device, dtype=self.cdtype)
         self.kk = torch.as_tensor(kk, **f)
         self.wr_int = torch.as_tensor(wr_int, **f)
-        self.t = torch.as_tensor(t, **f)
-        self.wr_t = torch.as_tensor(wr_t, **f)
-        self.y = torch.as_tensor(quad.AP_Y, **f)
-        self.wc_y = torch.as_tensor(wc_y, **cf)
+        self.t = torch.as_tensor(t[keep_t], **f)
+        self.wr_t = torch.as_tensor(wr_t[keep_t], **f)
+        self.y = torch.as_tensor(quad.AP_Y[keep_y], **f)
+        self.wc_y = torch.as_tensor(wc_y[keep_y], **cf)
         # the longest Mellin-Barnes rule any robot can need: lambda <= c (1 - p_f) / p_f
-        l_bound = max(math.log(c * (1.0 - p_f) / p_f), 0.0) + 1.0
+        l_bound = max(math.log(c * (1.0 - p_f) / p_f), 0.0) + 1.0 if p_f > 0 else 60.0
         p_big = max(8.0 * np.pi, l_bound + 22.0)
         tmax = 12.0 + quad.MB_SIGMA * l_bound / np.pi
-        self.n_mb = int(math.ceil(tmax / (2.0 * np.pi / p_big))) + 1
+        n_full = int(math.ceil(tmax / (2.0 * np.pi / p_big))) + 1
+        self.n_mb = min(n_full, _mb_nodes(2.0 * np.pi / p_big, max(p_f, fm.Q0_FLOOR)))
+        self.dropped["mb"] = n_full - self.n_mb
         self.device = device
+
+
+#: Bound on what the dropped quadrature nodes of each rule may contribute to ``H[z | X]``.
+TRUNC_TOL = 1e-13
+
+
+def _keep(mag: np.ndarray, tol: float = TRUNC_TOL) -> np.ndarray:
+    """The nodes to keep: all but a prefix and a suffix of total magnitude ``<= tol``."""
+    n = len(mag)
+    keep = np.ones(n, dtype=bool)
+    budget = tol
+    lo, hi = 0, n - 1
+    while lo <= hi and min(mag[lo], mag[hi]) <= budget:
+        if mag[lo] <= mag[hi]:
+            budget -= mag[lo]
+            keep[lo] = False
+            lo += 1
+        else:
+            budget -= mag[hi]
+            keep[hi] = False
+            hi -= 1
+    return keep
+
+
+def _mb_nodes(h_min: float, q0_min: float, tol: float = TRUNC_TOL) -> int:
+    """Nodes ``k < n`` of the Mellin-Barnes trapezoid rule that leave out at most ``tol`` of
+    ``q0 B`` for every spacing ``h >= h_min``.
+
+    A node's term in ``q0 B`` is ``q0 w_k lambda^{-s_k} E[a^{-s_k}]`` with ``|E[a^{-s}]| <=
+    E[a^{1 + sigma}] <= 1``, ``q0 lambda^{1 + sigma} = (w c)^{1.5} / sqrt(q0) <= 1 /
+    sqrt(q0_min)`` (``q0 >= p_f``, and ``q0 >= Q0_FLOOR`` where ``B`` is used) and ``|w_k| =
+    h / (|s_k| |s_k + 1| cosh(pi tau_k))`` (``s = -1.5 + i tau``), decreasing in ``tau``: the
+    tail from node ``n`` is at most ``int_{(n - 1) h_min}^inf |w(tau)| / h dtau / sqrt(q0)``.
+    """
+    sg = quad.MB_SIGMA
+    tau = np.linspace(0.0, 40.0, 40001)
+    f = 1.0 / (np.sqrt((1.0 + sg) ** 2 + tau ** 2) * np.sqrt(sg ** 2 + tau ** 2)
+               * np.cosh(np.pi * tau))
+    # tail integrals by the trapezoid rule from the right (f is convex here: an upper bound)
+    seg = 0.5 * (f[1:] + f[:-1]) * np.diff(tau)
+    tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]) / math.sqrt(q0_min)
+    ok = np.nonzero(tail <= tol)[0]
+    tau_star = tau[ok[0]] if ok.size else tau[-1]
+    return int(math.ceil(tau_star / h_min)) + 1
 
 
 def _moments(p: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
@@ -75,8 +134,9 @@ def _xlogx(x: torch.Tensor) -> torch.Tensor:
 
 
 def _mb_rule(rule: InformationRule, l_max: torch.Tensor):
-    """Per environment ``(E,)``: nodes ``s (E, K)``, weights ``(E, K)`` (0 beyond the rule)
-    and the alias period ``P (E,)`` of :func:`.quadrature.mb_rule`."""
+    """Per environment ``(E,)``: the node spacing ``h (E,)``, weights ``(E, K)`` (0 beyond
+    the rule) and the alias period ``P (E,)`` of :func:`.quadrature.mb_rule` (nodes
+    ``s_k = -1 - sigma + i k h``)."""
     sg = quad.MB_SIGMA
     pi = math.pi
     P = torch.clamp(l_max + 22.0, min=8.0 * pi)
@@ -89,23 +149,68 @@ def _mb_rule(rule: InformationRule, l_max: torch.Tensor):
     w = (h / pi)[:, None] * (pi / (s * (s + 1.0) * torch.sin(pi * s)))
     w = torch.where(k[None, :] < count[:, None], w, torch.zeros_like(w))
     w[:, 0] = w[:, 0] * 0.5
-    return s, w, P
+    return h, w, P
 
 
-def _cond_entropy(rule: InformationRule, p, lg, w, env_of_row, s_mb, w_mb, P):
+def _complex(re: torch.Tensor, im: torch.Tensor) -> torch.Tensor:
+    """``re + i im`` (filling a complex tensor's real view: faster than ``torch.complex``)."""
+    dt = torch.complex128 if re.dtype == torch.float64 else torch.complex64
+    out = torch.empty(re.shape, dtype=dt, device=re.device)
+    v = torch.view_as_real(out)
+    v[..., 0] = re
+    v[..., 1] = im
+    return out
+
+
+def _affine(q: torch.Tensor, pz: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """``q + pz z`` for ``q, pz (R, W)`` and ``z (R, S, W)`` (one fused ``addcmul``; real
+    ``q, pz`` are promoted to ``z``'s complex type first, on the small ``(R, W)`` tensors)."""
+    if z.is_complex():
+        q, pz = q.to(z.dtype), pz.to(z.dtype)
+    return torch.addcmul(q[:, None, :], pz[:, None, :], z)
+
+
+def _mb_powers(lg: torch.Tensor, h: torch.Tensor, n: int) -> torch.Tensor:
+    """``exp(-i k h log(1 - mu))`` for ``k = 0..n-1``: ``(R, n, W)`` from ``lg (R, W)`` and
+    the row's spacing ``h (R,)``, as products ``u^j v^l`` of the powers ``u = e^{-i h lg}``
+    (``l < 8``) and ``v = u^8`` (``j <= n / 8``) by repeated multiplication, as
+    :func:`.factored.information._moments_arith` does (relative rounding ``<= 16 eps``, no
+    complex exponential per node)."""
+    ang = h[:, None] * lg
+    u = _complex(torch.cos(ang), -torch.sin(ang))
+    lo = [torch.ones_like(u), u]
+    for _ in range(6):
+        lo.append(lo[-1] * u)
+    v = lo[-1] * u
+    n_hi = -(-n // 8)
+    hi = [torch.ones_like(u), v]
+    for _ in range(n_hi - 2):
+        hi.append(hi[-1] * v)
+    lo_t = torch.stack(lo, dim=1)  # (R, 8, W)
+    hi_t = torch.stack(hi[:n_hi], dim=1)  # (R, n_hi, W)
+    out = hi_t[:, :, None, :] * lo_t[:, None, :, :]
+    return out.reshape(lg.shape[0], n_hi * 8, lg.shape[1])[:, :n]
+
+
+def _cond_entropy(rule: InformationRule, p, lg, w, h_row, w_row, P_row):
     """``H[z_i | X]`` per row (the factored belief's conditional entropy, ``_cond_entropy`` of
-    :mod:`~hazard_search_env.beliefs.factored.information`, without gradients)."""
+    :mod:`~hazard_search_env.beliefs.factored.information`, without gradients); ``h_row,
+    w_row, P_row`` the row's Mellin-Barnes spacing, weights and alias period."""
     c = rule.c
     b = torch.exp(lg)
-    # integer exponents 1..8 by repeated multiplication of (1 - mu)
+    q = 1.0 - p
+    # real exponents: 1..8 by repeated multiplication of (1 - mu), then the Abel-Plana nodes t
     powers = [b]
     for _ in range(len(rule.kk) - 1):
         powers.append(powers[-1] * b)
-    e_int = _moments(p, torch.stack(powers, dim=1))
-    e_t = _moments(p, torch.exp(rule.t[None, :, None] * lg[:, None, :]))
+    e_int = torch.prod(_affine(q, p, torch.stack(powers, dim=1)), dim=-1)
+    e_t = torch.prod(_affine(q, p, torch.exp(rule.t[None, :, None] * lg[:, None, :])), dim=-1)
+    # complex exponents: 8 + i y (Abel-Plana, imaginary part), and the Mellin-Barnes nodes
+    # -s_k: (1 - mu)^{-s} = (1 - mu)^{1 + sigma} e^{-i tau_k log(1 - mu)}
     ylg = rule.y[None, :, None] * lg[:, None, :]
-    b8 = powers[-1][:, None, :]
-    e_y = _moments(p.to(rule.cdtype), torch.complex(b8 * torch.cos(ylg), b8 * torch.sin(ylg)))
+    e_y = torch.prod(_affine(q, p * powers[-1], _complex(torch.cos(ylg), torch.sin(ylg))), dim=-1)
+    mag = torch.exp((1.0 + quad.MB_SIGMA) * lg)
+    e_mb = torch.prod(_affine(q, p * mag, _mb_powers(lg, h_row, w_row.shape[1])), dim=-1)
     q0 = 1.0 - w
     kappa = w * c
     small = q0 < fm.Q0_FLOOR
@@ -114,25 +219,23 @@ def _cond_entropy(rule: InformationRule, p, lg, w, env_of_row, s_mb, w_mb, P):
     q0s = torch.where(small, one, q0)
     lam = torch.where(small | dead, one, kappa / q0s)
     L = torch.log(lam)
-    s_rows = s_mb[env_of_row]  # (R, K)
-    wmb = w_mb[env_of_row] * torch.exp(-s_rows * L[:, None])
-    # (1 - mu)^{-s} = (1 - mu)^{1 + sigma} e^{-i tau log(1 - mu)} (real exp, cos, sin)
-    mag = torch.exp((1.0 + quad.MB_SIGMA) * lg)[:, None, :]
-    ang = s_rows.imag[:, :, None] * lg[:, None, :]
-    e_mb = _moments(p.to(rule.cdtype), torch.complex(mag * torch.cos(ang), -mag * torch.sin(ang)))
-    f1 = 1.0 - p + p * b
+    k = torch.arange(w_row.shape[1], device=p.device, dtype=p.dtype)
+    s_rows = torch.complex(torch.full_like(w_row.real, -1.0 - quad.MB_SIGMA),
+                           k[None, :] * h_row[:, None])
+    wmb = w_row * torch.exp(-s_rows * L[:, None])
+    f1 = q + p * b
     ealog = torch.prod(f1, dim=-1) * (p * b * lg / f1).sum(-1)
     e1 = e_int[:, 0]
     S = e_int @ rule.wr_int + e_t @ rule.wr_t + (e_y @ rule.wc_y).real
     sg = quad.MB_SIGMA
-    Pr = P[env_of_row]
+    Pr = P_row
     g1 = sum(torch.exp(-sg * m * Pr) for m in (1, 2, 3))
     g1m = sum((m * Pr - 1.0) * torch.exp(-sg * m * Pr) for m in (1, 2, 3))
     tay = (0.5, -1.0 / 6.0, 1.0 / 12.0)
     img = g1 * lam * (L * e1 + ealog) + g1m * lam * e1
-    for j, k in enumerate((2, 3, 4)):
-        gk = sum(torch.exp(-(k - 1.0 - sg) * m * Pr) for m in (1, 2, 3))
-        img = img + lam ** float(k) * e_int[:, k - 1] * (tay[j] * gk)
+    for j, kk in enumerate((2, 3, 4)):
+        gk = sum(torch.exp(-(kk - 1.0 - sg) * m * Pr) for m in (1, 2, 3))
+        img = img + lam ** float(kk) * e_int[:, kk - 1] * (tay[j] * gk)
     B = (wmb * e_mb).sum(-1).real - img
     wlogw = _xlogx(w)
     logq0 = torch.log(q0s)
@@ -165,13 +268,16 @@ def reading_information(rule: InformationRule, p: torch.Tensor, mu: torch.Tensor
     q0s = torch.where(small, torch.ones_like(q0), q0)
     lam = torch.where(small | dead, torch.ones_like(w), w * c / q0s)
     L = torch.where(small, torch.zeros_like(w), torch.log(lam))
-    s_mb, w_mb, P = _mb_rule(rule, L.max(dim=1).values)
-    env_of_row = torch.arange(E, device=p.device).repeat_interleave(N)
+    h_mb, w_mb, P = _mb_rule(rule, L.max(dim=1).values)
+    h_r = h_mb.repeat_interleave(N)
+    w_r = w_mb.repeat_interleave(N, dim=0)
+    P_r = P.repeat_interleave(N)
     pf, lgf, wf = p.reshape(E * N, W), lg.reshape(E * N, W), w.reshape(E * N)
+    ch = row_chunk(W)
     hcond = torch.cat([
-        _cond_entropy(rule, pf[i:i + _ROW_CHUNK], lgf[i:i + _ROW_CHUNK], wf[i:i + _ROW_CHUNK],
-                      env_of_row[i:i + _ROW_CHUNK], s_mb, w_mb, P)
-        for i in range(0, E * N, _ROW_CHUNK)]).reshape(E, N)
+        _cond_entropy(rule, pf[i:i + ch], lgf[i:i + ch], wf[i:i + ch], h_r[i:i + ch],
+                      w_r[i:i + ch], P_r[i:i + ch])
+        for i in range(0, E * N, ch)]).reshape(E, N)
     e1 = torch.prod(1.0 - p * mu, dim=-1)
     p1 = w * (1.0 - c * e1)
     return torch.clamp(-(_xlogx(p1) + _xlogx(1.0 - p1)) - hcond, min=0.0)

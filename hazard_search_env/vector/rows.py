@@ -29,11 +29,27 @@ class Rows:
     values: torch.Tensor
 
 
+def _lattice(pattern: torch.Tensor):
+    """``(xs, ys)`` if ``pattern (S, 2)`` is the x-major product ``xs x ys`` (as
+    :func:`.models.lattice_samples` makes it), else ``None``."""
+    xs = torch.unique(pattern[:, 0])
+    ys = torch.unique(pattern[:, 1])
+    if xs.numel() * ys.numel() != pattern.shape[0]:
+        return None
+    prod = torch.stack([xs[:, None].expand(-1, ys.numel()), ys[None, :].expand(xs.numel(), -1)],
+                       dim=-1).reshape(-1, 2)
+    return (xs, ys) if torch.equal(prod, pattern) else None
+
+
 def local_rows(grid: GridSpec, q: torch.Tensor, pattern: torch.Tensor) -> Rows:
     """Cell averages of ``grid``'s model around points ``q (..., 2)`` on their windows.
 
-    The arithmetic of :meth:`.RegularGrid.local_average` (corner ``+`` pattern, ``d^2`` as a sum
-    of squares, ``peak exp(-d^2 / sigma^2)`` inside ``R``, the mean over the samples).
+    The arithmetic of :meth:`.RegularGrid.local_average`: sample points ``corner + pattern``,
+    ``d^2 = dx dx + dy dy`` (bit for bit, so the cut ``d^2 <= R^2`` is the same), ``peak
+    exp(-d^2 / sigma^2)`` inside ``R``, the mean over the samples.  Where the pattern is a
+    product lattice (always, for :func:`.models.lattice_samples`) the Gaussian is evaluated
+    per axis, ``peak exp(-dx^2 / sigma^2) exp(-dy^2 / sigma^2)`` (within 3 ulp of the joint
+    exponential), on ``(wx, Sx) + (wy, Sy)`` instead of ``wx wy S`` points.
     """
     lead = q.shape[:-1]
     wx, wy = grid.window
@@ -51,7 +67,41 @@ def local_rows(grid: GridSpec, q: torch.Tensor, pattern: torch.Tensor) -> Rows:
     ok = (okx[..., :, None] & oky[..., None, :]).reshape(*lead, wx * wy)
     cells = (ix[..., :, None] * ny + iy[..., None, :]).reshape(*lead, wx * wy)
     cells = torch.where(ok, cells, torch.full_like(cells, -1))
-    # corners of the window cells (x0 = ix * sx, as RegularGrid.bounds)
+    zero = torch.zeros((), dtype=q.dtype, device=q.device)
+    lat = _lattice(pattern)
+    if lat is None:
+        return Rows(ix0, iy0, cells, _joint_values(grid, q, ix, iy, ok, pattern))
+    xs, ys = lat
+    # per axis: d = q - (corner + offset), corner = i * s (RegularGrid.bounds)
+    dx = q[..., 0, None, None] - ((ix.to(q.dtype) * sx)[..., :, None] + xs)  # (..., wx, Sx)
+    dy = q[..., 1, None, None] - ((iy.to(q.dtype) * sy)[..., :, None] + ys)  # (..., wy, Sy)
+    dx2, dy2 = dx * dx, dy * dy
+    s2 = grid.sigma ** 2
+    gx = grid.peak * torch.exp(-dx2 / s2)
+    gy = torch.exp(-dy2 / s2)
+    # (..., wx, Sx, wy * Sy): the long axis innermost
+    nsx, nsy = xs.numel(), ys.numel()
+    dy2f = dy2.reshape(*lead, 1, 1, wy * nsy)
+    d2 = dx2[..., :, :, None] + dy2f
+    g = torch.where(d2 <= r * r, gx[..., :, :, None] * gy.reshape(*lead, 1, 1, wy * nsy), zero)
+    # the mean over the samples as sums of slices (contiguous adds, not a strided reduction)
+    acc = g[..., 0, :]
+    for k in range(1, nsx):
+        acc = acc + g[..., k, :]
+    acc = acc.reshape(*lead, wx, wy, nsy)
+    vals = acc[..., 0]
+    for k in range(1, nsy):
+        vals = vals + acc[..., k]
+    vals = vals.reshape(*lead, wx * wy) / float(nsx * nsy)
+    return Rows(ix0, iy0, cells, torch.where(ok, vals, zero))
+
+
+def _joint_values(grid: GridSpec, q, ix, iy, ok, pattern) -> torch.Tensor:
+    """The general case of :func:`local_rows` (any sample pattern)."""
+    lead = q.shape[:-1]
+    wx, wy = grid.window
+    sx, sy = grid.cell
+    r = grid.radius
     cx = (ix.to(q.dtype) * sx)[..., :, None].expand(*lead, wx, wy).reshape(*lead, wx * wy)
     cy = (iy.to(q.dtype) * sy)[..., None, :].expand(*lead, wx, wy).reshape(*lead, wx * wy)
     px = cx[..., None] + pattern[:, 0]  # (..., w, S)
@@ -62,4 +112,4 @@ def local_rows(grid: GridSpec, q: torch.Tensor, pattern: torch.Tensor) -> Rows:
     g = torch.where(d2 <= r * r, grid.peak * torch.exp(-d2 / grid.sigma ** 2),
                     torch.zeros((), dtype=q.dtype, device=q.device))
     g = torch.where(ok[..., None], g, torch.zeros((), dtype=q.dtype, device=q.device))
-    return Rows(ix0, iy0, cells, g.mean(dim=-1))
+    return g.mean(dim=-1)
