@@ -361,8 +361,11 @@ class VecHazardSearchEnv:
     def _replace(self, failed: torch.Tensor) -> None:
         N = self.n_robots
         fm = failed[:, :, None]
-        self.P[:, :N] = torch.where(fm, self.P[:, N:N + 1], self.P[:, :N])
-        self.R[:, :N] = torch.where(fm, self.R[:, N:N + 1], self.R[:, :N])
+        # copy the base's belief into the failed robots only (not a rewrite of every belief)
+        fe, fi = torch.nonzero(failed, as_tuple=True)
+        if fe.numel():
+            self.P[fe, fi] = self.P[fe, N]
+            self.R[fe, fi] = self.R[fe, N]
         base = self.spec.tensor(self.spec.base)
         self.q = torch.where(fm, base, self.q)
         self.incarnation += failed.to(torch.int64)
@@ -373,8 +376,8 @@ class VecHazardSearchEnv:
     # ---- observations and infos -----------------------------------------------------------
     def _observe(self) -> torch.Tensor:
         N = self.n_robots
-        return observe(self.spec, self.P[:, :N], self.R[:, :N], self.q, self.t, self.birth,
-                       self.obs_dtype)
+        del N
+        return observe(self.spec, self.P, self.R, self.q, self.t, self.birth, self.obs_dtype)
 
     def entropy(self) -> torch.Tensor:
         """``sum_j h(p_j)`` per node (robots, then the base), ``(E, N + 1)`` nats."""

@@ -12,7 +12,7 @@ import torch
 
 from hazard_search_env.vector.spec import GridSpec, VecSpec
 
-__all__ = ["observe", "spread"]
+__all__ = ["observe", "spread", "spread_global"]
 
 
 def _overlaps(e0: torch.Tensor, e1: torch.Tensor, side: float, n: int, k: int):
@@ -44,10 +44,25 @@ def spread(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1, kx: int, ky: i
     return torch.matmul(torch.matmul(ox, w), oy.transpose(-1, -2)).reshape(B, N, -1)
 
 
+def spread_global(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1) -> torch.Tensor:
+    """:func:`spread` for pixel edges shared by every node, ``(P,)`` per axis, covering the
+    whole grid (the global rasters): the overlaps are computed once (``1 / area`` folded into
+    them) and the cells need no gather (all of them, in order).  ``occ (B, M, m)`` contiguous:
+    the ``y`` overlaps are one matrix product over every node's rows, ``(B, M, Px * Py)``."""
+    B, M, _ = occ.shape
+    nx, ny = grid.shape
+    _, ox = _overlaps(ex0[None], ex1[None], grid.cell[0], nx, nx)  # (1, Px, nx)
+    _, oy = _overlaps(ey0[None], ey1[None], grid.cell[1], ny, ny)
+    ox = ox[0] / grid.area
+    t = torch.matmul(occ.reshape(B * M * nx, ny), oy[0].transpose(0, 1))  # (B M nx, Py)
+    return torch.matmul(ox, t.reshape(B * M, nx, -1)).reshape(B, M, -1)
+
+
 def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t: torch.Tensor,
             birth: torch.Tensor, out_dtype: torch.dtype = torch.float32) -> torch.Tensor:
     """Observations ``(B, N, size)`` of robots at ``q (B, N, 2)`` with beliefs ``P (B, N, m_t)``
-    and ``R (B, N, m_h)``, clipped to ``[0, max_targets + n_robots + 1]`` like the single env's
+    and ``R (B, N, m_h)`` (or ``(B, M > N, m)`` with the robots first, e.g. the env's ``P``
+    with the base station last: no copy of the robots' slice), clipped to ``[0, max_targets + n_robots + 1]`` like the single env's
     (computed in the spec's dtype, returned in ``out_dtype``)."""
     c = spec.config
     lay = spec.layout
@@ -59,6 +74,8 @@ def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t:
     y0 = (q[..., 1] - lay.ego_extent)[..., None] + ar
     x1, y1 = x0 + lay.resolution, y0 + lay.resolution
     out = torch.zeros((B, N, lay.size), dtype=dt, device=dev)
+    P_all, R_all = P.contiguous(), R.contiguous()
+    P, R = P[:, :N], R[:, :N]
     kx, ky = spec.ego_cells(spec.target)
     out[..., lay["ego_targets"].slice] = spread(spec.target, P, x0, x1, y0, y1, kx, ky)
     kx, ky = spec.ego_cells(spec.hazard)
@@ -80,11 +97,12 @@ def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t:
     out[..., lay["ego_robots"].slice] = rob
     gx, gy = spec.global_shape
     sx, sy = c.width / gx, c.height / gy
-    gx0 = (torch.arange(gx, device=dev, dtype=dt) * sx).expand(B, N, gx)
-    gy0 = (torch.arange(gy, device=dev, dtype=dt) * sy).expand(B, N, gy)
-    for name, grid, occ in (("global_targets", spec.target, P), ("global_hazards", spec.hazard, R)):
-        out[..., lay[name].slice] = spread(grid, occ, gx0, gx0 + sx, gy0, gy0 + sy,
-                                           grid.shape[0], grid.shape[1])
+    gx0 = torch.arange(gx, device=dev, dtype=dt) * sx
+    gy0 = torch.arange(gy, device=dev, dtype=dt) * sy
+    for name, grid, occ in (("global_targets", spec.target, P_all),
+                            ("global_hazards", spec.hazard, R_all)):
+        out[..., lay[name].slice] = spread_global(grid, occ, gx0, gx0 + sx, gy0, gy0 + sy
+                                                  )[:, :N]
     st = out[..., lay["state"].slice]
     st[..., 0] = q[..., 0] / c.width
     st[..., 1] = q[..., 1] / c.height
