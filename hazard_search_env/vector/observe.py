@@ -63,7 +63,8 @@ def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t:
     """Observations ``(B, N, size)`` of robots at ``q (B, N, 2)`` with beliefs ``P (B, N, m_t)``
     and ``R (B, N, m_h)`` (or ``(B, M > N, m)`` with the robots first, e.g. the env's ``P``
     with the base station last: no copy of the robots' slice), clipped to ``[0, max_targets +
-    n_robots + 1]`` like the single env's (computed in the spec's dtype, returned in ``out_dtype``)."""
+    n_robots + 1]`` like the single env's (computed in the spec's dtype, returned in
+    ``out_dtype``)."""
     c = spec.config
     lay = spec.layout
     B, N, _ = q.shape
