@@ -115,7 +115,10 @@ class VecHazardSearchEnv:
     P : (E, N + 1, m_t) target occupancies of the robots and (last) the base station
     R : (E, N + 1, m_h) hazard occupancies
     held : (E, N, N + 1) Alg. 1's bookkeeping (:mod:`.comms`)
-    log_q, log_z : (E, N, max_cycles, 2), (E, N, max_cycles) every robot's own readings
+    log_q, log_z, log_f : (E, N, max_cycles, 2), (E, N, max_cycles) every robot's own
+        readings (position, detection, failure), one slot per step
+    arrived : (E, N + 1, N, max_cycles) int32, when (``2 t + phase``) node ``j`` got robot
+        ``i``'s reading of step ``s`` (-1: not held), for :mod:`.bridge`'s belief logs
     """
 
     def __init__(self, config: HazardSearchConfig, num_envs: int, *,
@@ -158,6 +161,10 @@ class VecHazardSearchEnv:
         self.held = torch.full((E, N, N + 1), -1, **z64)
         self.log_q = torch.zeros((E, N, L, 2), dtype=dtype, device=dev)
         self.log_z = torch.zeros((E, N, L), dtype=torch.bool, device=dev)
+        self.log_f = torch.zeros((E, N, L), dtype=torch.bool, device=dev)
+        # arrival of robot i's reading of step s at node j: 2 t + phase (phase 0: the node's
+        # own reading or a failure notice, 1: Alg. 1's exchange), -1 never (the bridge's logs)
+        self.arrived = torch.full((E, N + 1, N, L), -1, dtype=torch.int32, device=dev)
         self._scratch_t = torch.zeros(E * (N + 1) * mt, dtype=dtype, device=dev)
         self._scratch_h = torch.zeros(E * (N + 1) * mh, dtype=dtype, device=dev)
         self._start = starts(spec)
@@ -232,6 +239,8 @@ class VecHazardSearchEnv:
         self.R[idx] = self._r0
         self.held[idx] = -1
         self.log_z[idx] = False
+        self.log_f[idx] = False
+        self.arrived[idx] = -1
         self.log_q[idx] = 0.0
         self.last_failed[idx] = False
         self.last_adjacency[idx] = False
@@ -277,11 +286,13 @@ class VecHazardSearchEnv:
         slot = (t - 1).clamp(max=spec.max_cycles - 1)
         self.log_q[self._envs, :, slot] = q
         self.log_z[self._envs, :, slot] = z
+        self.log_f[self._envs, :, slot] = failed
         # communicate (Alg. 1)
         base = spec.tensor(spec.base).expand(E, 1, 2)
         near = disk(torch.cat([q, base], dim=1), c.comm_radius)
         adj, d = route(self.held, self.birth, t, near, failed)
         self.last_adjacency = adj
+        self._record_arrivals(d, t)
         # incorporate
         self._incorporate(d, trow, hrow)
         if c.reward_mode == "mi":
@@ -339,6 +350,19 @@ class VecHazardSearchEnv:
             src[back] = E * N + inv
         return _take(tabs_t, src), _take(tabs_h, src)
 
+    def _record_arrivals(self, d, t: torch.Tensor) -> None:
+        """``arrived`` of this step's deliveries and notices (in the single env's batch order:
+        own reading and notices by sender, then the exchange by sender and step)."""
+        N = self.n_robots
+        j = d.node - d.env * (N + 1)
+        own = j == d.sender
+        self.arrived[d.env, j, d.sender, d.step - 1] = (2 * t[d.env] + (~own).to(t.dtype)
+                                                       ).to(torch.int32)
+        if d.notice_env.numel():
+            nj = d.notice_node - d.notice_env * (N + 1)
+            tn = t[d.notice_env]
+            self.arrived[d.notice_env, nj, d.notice_sender, tn - 1] = (2 * tn).to(torch.int32)
+
     def _incorporate(self, d, trow: Rows, hrow: Rows) -> None:
         spec, c = self.spec, self.config
         N = self.n_robots
@@ -366,6 +390,7 @@ class VecHazardSearchEnv:
         if fe.numel():
             self.P[fe, fi] = self.P[fe, N]
             self.R[fe, fi] = self.R[fe, N]
+            self.arrived[fe, fi] = self.arrived[fe, N]
         base = self.spec.tensor(self.spec.base)
         self.q = torch.where(fm, base, self.q)
         self.incarnation += failed.to(torch.int64)
