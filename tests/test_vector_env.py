@@ -99,3 +99,21 @@ def test_float32_stays_close_to_float64():
     err_p = max(float((x[2] - y[2].double()).abs().max()) for x, y in zip(a, b, strict=True))
     err_r = max(float((x[1] - y[1].double()).abs().max()) for x, y in zip(a, b, strict=True))
     assert err_p < 1e-4 and err_r < 1e-4, (err_p, err_r)
+
+
+def test_float32_senses_as_float64_does():
+    """Positions, truth and the sensing comparisons are float64 in the float32 mode, and the
+    event update's signed subset sums too: the same draws give the same readings, and the
+    beliefs stay within float32 rounding (large: clustered events, failures)."""
+    envs = {}
+    for dt in (torch.float64, torch.float32):
+        env = make_vec(2, "large", seed=7, max_cycles=31, dtype=dt, metrics="never")
+        gen = torch.Generator().manual_seed(4)
+        for _ in range(30):
+            env.step(torch.rand((2, env.n_robots, 2), generator=gen, dtype=torch.float64) * 2 - 1)
+        envs[dt] = env
+    a, b = envs[torch.float64], envs[torch.float32]
+    assert b.q.dtype == torch.float64 and b.P.dtype == torch.float32
+    assert torch.equal(a.log_z, b.log_z) and torch.equal(a.log_f, b.log_f)
+    assert torch.equal(a.log_q, b.log_q) and int(a.log_z.sum()) > 0
+    assert float((a.P - b.P.double()).abs().max()) < 1e-5

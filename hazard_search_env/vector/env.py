@@ -111,7 +111,8 @@ class VecHazardSearchEnv:
 
     Attributes (tensors, environment index first)
     ----------
-    q : (E, N, 2) positions; t : (E,) step; birth, incarnation, failures : (E, N)
+    q : (E, N, 2) positions (float64 in every dtype, as are ``targets``, ``hazards``,
+        ``log_q``); t : (E,) step; birth, incarnation, failures : (E, N)
     P : (E, N + 1, m_t) target occupancies of the robots and (last) the base station
     R : (E, N + 1, m_h) hazard occupancies
     held : (E, N, N + 1) Alg. 1's bookkeeping (:mod:`.comms`)
@@ -142,15 +143,19 @@ class VecHazardSearchEnv:
         self.observation_layout = spec.layout
         self.obs_dim = spec.layout.size
         self.rule = InformationRule(config.p_fp, config.p_f, spec.device, dtype)
-        self._tpat = spec.tensor(spec.target.pattern)
-        self._hpat = spec.tensor(spec.hazard.pattern)
+        # positions, the truth and the model rows are float64 in every dtype (the motion and
+        # the sensing comparisons then match the float64 env's: no detection draw flips);
+        # the beliefs, rewards and rasters are in ``dtype``
+        f64 = torch.float64
+        self._tpat = spec.tensor(spec.target.pattern, f64)
+        self._hpat = spec.tensor(spec.hazard.pattern, f64)
         mt, mh = spec.target.n_cells, spec.hazard.n_cells
         self._p0 = prior_mean(config.max_targets, mt, config.prior) / mt
         self._r0 = prior_mean(config.max_hazards, mh, config.prior) / mh
         dev = spec.device
         L = spec.max_cycles
         z64 = dict(dtype=torch.int64, device=dev)
-        self.q = torch.zeros((E, N, 2), dtype=dtype, device=dev)
+        self.q = torch.zeros((E, N, 2), dtype=f64, device=dev)
         self.t = torch.zeros(E, **z64)
         self.birth = torch.zeros((E, N), **z64)
         self.incarnation = torch.zeros((E, N), **z64)
@@ -159,7 +164,7 @@ class VecHazardSearchEnv:
         self.P = torch.full((E, N + 1, mt), self._p0, dtype=dtype, device=dev)
         self.R = torch.full((E, N + 1, mh), self._r0, dtype=dtype, device=dev)
         self.held = torch.full((E, N, N + 1), -1, **z64)
-        self.log_q = torch.zeros((E, N, L, 2), dtype=dtype, device=dev)
+        self.log_q = torch.zeros((E, N, L, 2), dtype=f64, device=dev)
         self.log_z = torch.zeros((E, N, L), dtype=torch.bool, device=dev)
         self.log_f = torch.zeros((E, N, L), dtype=torch.bool, device=dev)
         # arrival of robot i's reading of step s at node j: 2 t + phase (phase 0: the node's
@@ -168,9 +173,9 @@ class VecHazardSearchEnv:
         self._scratch_t = torch.zeros(E * (N + 1) * mt, dtype=dtype, device=dev)
         self._scratch_h = torch.zeros(E * (N + 1) * mh, dtype=dtype, device=dev)
         self._start = starts(spec)
-        self.targets = torch.zeros((E, config.max_targets, 2), dtype=dtype, device=dev)
+        self.targets = torch.zeros((E, config.max_targets, 2), dtype=f64, device=dev)
         self.target_mask = torch.zeros((E, config.max_targets), dtype=torch.bool, device=dev)
-        self.hazards = torch.zeros((E, config.max_hazards, 2), dtype=dtype, device=dev)
+        self.hazards = torch.zeros((E, config.max_hazards, 2), dtype=f64, device=dev)
         self.hazard_mask = torch.zeros((E, config.max_hazards), dtype=torch.bool, device=dev)
         self.seed = 0
         self.last_uniforms = torch.zeros((E, 2, N), dtype=torch.float64, device=dev)
@@ -218,7 +223,7 @@ class VecHazardSearchEnv:
                 raise ValueError(f"unknown reset options {sorted(unknown)}")
             for name, pts, mask in (("targets", tg, tm), ("hazards", hz, hm)):
                 if name in options:
-                    v = spec.tensor(options[name]).expand(len(idx), -1, 2)
+                    v = spec.tensor(options[name], torch.float64).expand(len(idx), -1, 2)
                     if v.shape[1] > pts.shape[1]:
                         raise ValueError(f"{name} may hold at most {pts.shape[1]} points")
                     pts.zero_()
@@ -229,7 +234,7 @@ class VecHazardSearchEnv:
         self.hazards[idx], self.hazard_mask[idx] = hz, hm
         start = self._start
         if options and "robots" in options:
-            start = spec.tensor(options["robots"]).reshape(self.n_robots, 2)
+            start = spec.tensor(options["robots"], torch.float64).reshape(self.n_robots, 2)
         self.q[idx] = start
         for name in ("t",):
             getattr(self, name)[idx] = 0
@@ -247,7 +252,7 @@ class VecHazardSearchEnv:
 
     # ---- step ----------------------------------------------------------------------------
     def _actions(self, actions) -> torch.Tensor:
-        a = torch.as_tensor(actions, device=self.device).to(self.dtype)
+        a = torch.as_tensor(actions, device=self.device).to(torch.float64)
         shape = (self.num_envs, self.n_robots, 2)
         if tuple(a.shape) != shape:
             raise ValueError(f"actions must have shape {shape}, got {tuple(a.shape)}")
@@ -271,8 +276,8 @@ class VecHazardSearchEnv:
         q = torch.stack([q[..., 0].clamp(0.0, c.width), q[..., 1].clamp(0.0, c.height)], -1)
         self.q = q
         # reward: the information of the coming readings under the pre-step beliefs
-        trow = local_rows(spec.target, q, self._tpat)
-        hrow = local_rows(spec.hazard, q, self._hpat)
+        trow = self._rows(spec.target, q, self._tpat)
+        hrow = self._rows(spec.hazard, q, self._hpat)
         if c.reward_mode == "mi":
             gain = self._gains(trow, hrow)
         else:
@@ -282,13 +287,13 @@ class VecHazardSearchEnv:
         u = uniform(self.seed, self._envs, self.episode, t, PURPOSE["sense"], (2, N))
         self.last_uniforms = u
         failed, z = sense(spec, q, self.targets, self.target_mask, self.hazards,
-                          self.hazard_mask, u.to(dt))
+                          self.hazard_mask, u)
         slot = (t - 1).clamp(max=spec.max_cycles - 1)
         self.log_q[self._envs, :, slot] = q
         self.log_z[self._envs, :, slot] = z
         self.log_f[self._envs, :, slot] = failed
         # communicate (Alg. 1)
-        base = spec.tensor(spec.base).expand(E, 1, 2)
+        base = spec.tensor(spec.base, torch.float64).expand(E, 1, 2)
         near = disk(torch.cat([q, base], dim=1), c.comm_radius)
         adj, d = route(self.held, self.birth, t, near, failed)
         self.last_adjacency = adj
@@ -320,6 +325,13 @@ class VecHazardSearchEnv:
             obs = self.reset_at(done)
         return obs, r, terminated, truncated, infos
 
+    def _rows(self, grid, q: torch.Tensor, pattern: torch.Tensor) -> Rows:
+        """Model rows at float64 positions, their values in the env's dtype."""
+        rows = local_rows(grid, q, pattern)
+        if rows.values.dtype != self.dtype:
+            rows.values = rows.values.to(self.dtype)
+        return rows
+
     def _gains(self, trow, hrow) -> torch.Tensor:
         N = self.n_robots
         p = self._window(self.P[:, :N], trow)
@@ -344,8 +356,8 @@ class VecHazardSearchEnv:
             key = src[back] * L + (d.step[back] - 1)
             uk, inv = torch.unique(key, return_inverse=True)
             pos = self.log_q.view(E * N * L, 2)[uk]
-            tabs_t.append(local_rows(self.spec.target, pos, self._tpat))
-            tabs_h.append(local_rows(self.spec.hazard, pos, self._hpat))
+            tabs_t.append(self._rows(self.spec.target, pos, self._tpat))
+            tabs_h.append(self._rows(self.spec.hazard, pos, self._hpat))
             src = src.clone()
             src[back] = E * N + inv
         return _take(tabs_t, src), _take(tabs_h, src)
@@ -391,7 +403,7 @@ class VecHazardSearchEnv:
             self.P[fe, fi] = self.P[fe, N]
             self.R[fe, fi] = self.R[fe, N]
             self.arrived[fe, fi] = self.arrived[fe, N]
-        base = self.spec.tensor(self.spec.base)
+        base = self.spec.tensor(self.spec.base, torch.float64)
         self.q = torch.where(fm, base, self.q)
         self.incarnation += failed.to(torch.int64)
         self.failures += failed.to(torch.int64)
@@ -402,7 +414,8 @@ class VecHazardSearchEnv:
     def _observe(self) -> torch.Tensor:
         N = self.n_robots
         del N
-        return observe(self.spec, self.P, self.R, self.q, self.t, self.birth, self.obs_dtype)
+        return observe(self.spec, self.P, self.R, self.q.to(self.dtype), self.t, self.birth,
+                       self.obs_dtype)
 
     def entropy(self) -> torch.Tensor:
         """``sum_j h(p_j)`` per node (robots, then the base), ``(E, N + 1)`` nats."""

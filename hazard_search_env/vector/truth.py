@@ -31,7 +31,7 @@ def draw_points(spec: VecSpec, seed: int, env: torch.Tensor, episode: torch.Tens
     k_max, fixed = ((c.max_targets, c.n_targets) if kind == "targets"
                     else (c.max_hazards, c.n_hazards))
     Bn = env.shape[0]
-    dev, dt = spec.device, spec.dtype
+    dev, dt = spec.device, torch.float64  # the truth is float64 in every dtype
     if fixed is None:
         lo = 1 if kind == "targets" else 0
         u = uniform(seed, env, episode, 0, PURPOSE["n_" + kind], (1,))[:, 0]
@@ -40,11 +40,11 @@ def draw_points(spec: VecSpec, seed: int, env: torch.Tensor, episode: torch.Tens
         n = torch.full((Bn,), int(fixed), dtype=torch.int64, device=dev)
     n_cand = _CANDIDATES * max(k_max, 1)
     cand = uniform(seed, env, episode, 0, PURPOSE[kind], (n_cand, 2)).to(dt)
-    cand = cand * spec.tensor([c.width, c.height])
+    cand = cand * spec.tensor([c.width, c.height], dt)
     pts = torch.zeros((Bn, k_max, 2), dtype=dt, device=dev)
     count = torch.zeros(Bn, dtype=torch.int64, device=dev)
     slots = torch.arange(k_max, device=dev)
-    base = spec.tensor(spec.base)
+    base = spec.tensor(spec.base, dt)
     for k in range(n_cand):
         p = cand[:, k]
         held = slots[None, :] < count[:, None]
@@ -67,7 +67,7 @@ def draw_points(spec: VecSpec, seed: int, env: torch.Tensor, episode: torch.Tens
 
 def starts(spec: VecSpec) -> torch.Tensor:
     """The robots' start positions ``(N, 2)`` (:func:`.world.start_positions`)."""
-    return spec.tensor(np.asarray(start_positions(spec.config), dtype=np.float64))
+    return spec.tensor(np.asarray(start_positions(spec.config), dtype=np.float64), torch.float64)
 
 
 def draw_truth(spec: VecSpec, seed: int, env: torch.Tensor, episode: torch.Tensor):

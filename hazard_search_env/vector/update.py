@@ -54,7 +54,9 @@ def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.
         return
     wx, wy = grid.window
     ny = grid.shape[1]
-    dt = belief.dtype
+    # the signed sum over the 2^g subsets cancels: float64 whatever the belief's dtype
+    dt = torch.float64
+    vals = vals.to(dt)
     ent = cells.reshape(G, g * w)  # every window entry of the group
     lx = torch.div(ent, ny, rounding_mode="floor")
     ly = ent - lx * ny
@@ -74,7 +76,7 @@ def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.
     sub = _SUBSETS[g].to(device=cells.device, dtype=dt)  # (2^g, g)
     log_big_b = torch.matmul(sub, logb)  # (G, 2^g, g*w)
     flat = node[:, None] * belief.shape[1] + torch.clamp(ent, min=0)
-    pj = belief.view(-1)[flat]  # (G, g*w)
+    pj = belief.view(-1)[flat].to(dt)  # (G, g*w)
     big_b = torch.exp(log_big_b)
     t = torch.log1p(-pj[:, None, :] * (1.0 - big_b))
     t = torch.where(rep[:, None, :], t, torch.zeros_like(t))
@@ -85,7 +87,7 @@ def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.
     num = torch.einsum("gs,gse->ge", coef, torch.exp(log_big_b - t))
     new = torch.clamp(pj * num / z[:, None], 0.0, 1.0)
     write = rep & ~split[:, None]
-    belief.view(-1)[flat[write]] = new[write]
+    belief.view(-1)[flat[write]] = new[write].to(belief.dtype)
     if bool(split.any()):
         k = torch.nonzero(split).reshape(-1)
         half = g // 2
