@@ -15,7 +15,7 @@ import torch
 
 from hazard_search_env.vector.spec import GridSpec
 
-__all__ = ["Rows", "local_rows"]
+__all__ = ["Rows", "block_rows", "local_rows", "READING_BLOCK"]
 
 
 @dataclass
@@ -41,7 +41,28 @@ def _lattice(pattern: torch.Tensor):
     return (xs, ys) if torch.equal(prod, pattern) else None
 
 
+#: Readings per block of :func:`local_rows`: the ``(readings, wx, wy, S)`` temporaries of one
+#: block stay in the cache, whatever the number of environments.
+READING_BLOCK = 1024
+
+
 def local_rows(grid: GridSpec, q: torch.Tensor, pattern: torch.Tensor) -> Rows:
+    """:func:`block_rows` of ``q (..., 2)`` in blocks of :data:`READING_BLOCK` readings."""
+    lead = q.shape[:-1]
+    flat = q.reshape(-1, 2)
+    n = flat.shape[0]
+    if n <= READING_BLOCK:
+        return block_rows(grid, q, pattern)
+    parts = [block_rows(grid, flat[i:i + READING_BLOCK], pattern)
+             for i in range(0, n, READING_BLOCK)]
+    w = parts[0].cells.shape[-1]
+    return Rows(torch.cat([r.ix0 for r in parts]).reshape(lead),
+                torch.cat([r.iy0 for r in parts]).reshape(lead),
+                torch.cat([r.cells for r in parts]).reshape(*lead, w),
+                torch.cat([r.values for r in parts]).reshape(*lead, w))
+
+
+def block_rows(grid: GridSpec, q: torch.Tensor, pattern: torch.Tensor) -> Rows:
     """Cell averages of ``grid``'s model around points ``q (..., 2)`` on their windows.
 
     The arithmetic of :meth:`.RegularGrid.local_average`: sample points ``corner + pattern``,
