@@ -5,6 +5,10 @@ One process, one thread, CPU time (``time.process_time``), the configurations in
 environment (the simulator's tensors, ``VecHazardSearchEnv`` state) at each ``num_envs``.
 
     OMP_NUM_THREADS=1 python benchmarks/bench_vector.py [--steps 5] [--repeats 2]
+    OMP_NUM_THREADS=1 python benchmarks/bench_vector.py --profile paper:256,large:256
+
+``--profile`` prints where one step's time goes instead (cProfile, the phases of
+``VecHazardSearchEnv.step``, over ``--steps`` steps after a warm-up of 10).
 """
 
 from __future__ import annotations
@@ -81,13 +85,58 @@ class VmasCase:
         return float("nan")
 
 
+#: The phases of a step: (label, module file suffix, function name).
+PHASES = (
+    ("reward (information.reading_information)", "vector/information.py", "reading_information"),
+    ("model rows (rows.local_rows)", "vector/rows.py", "local_rows"),
+    ("incorporate: quiet update", "vector/update.py", "quiet_update"),
+    ("incorporate: event update", "vector/update.py", "event_update"),
+    ("observe (rasters)", "vector/observe.py", "observe"),
+    ("communicate (comms.route)", "vector/comms.py", "route"),
+    ("sense (truth.sense)", "vector/truth.py", "sense"),
+    ("draws (random.uniform)", "vector/random.py", "uniform"),
+    ("replace", "vector/env.py", "_replace"),
+)
+
+
+def profile(spec: str, steps: int) -> None:
+    """cProfile of ``steps`` steps of each ``scenario:num_envs`` in ``spec``: the share of each
+    phase of :data:`PHASES` (cumulative time; rows count once, inside whichever caller)."""
+    import cProfile
+    import pstats
+
+    for item in spec.split(","):
+        sc, e = item.split(":")
+        case = VecCase(sc, int(e))
+        for _ in range(10):
+            case.step()
+        pr = cProfile.Profile()
+        t0 = time.process_time()
+        pr.enable()
+        for _ in range(steps):
+            case.step()
+        pr.disable()
+        total = time.process_time() - t0
+        st = pstats.Stats(pr).stats
+        print(f"{case.name}: {1000 * total / steps:.1f} ms per step (CPU, under cProfile), "
+              f"{case.E * steps / total:.0f} env-steps/s")
+        for label, path, fn in PHASES:
+            cum = sum(v[3] for k, v in st.items() if k[0].endswith(path) and k[2] == fn)
+            print(f"  {label:44s} {100 * cum / total:5.1f}%")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--sizes", default="1,16,64,256")
     ap.add_argument("--scenarios", default="paper,large")
+    ap.add_argument("--profile", default=None,
+                    help="scenario:num_envs[,...]: print where a step's time goes instead")
     args = ap.parse_args()
+    if args.profile:
+        profile(args.profile, args.steps)
+        return
     sizes = [int(s) for s in args.sizes.split(",")]
     cases = []
     try:

@@ -170,8 +170,8 @@ class VecHazardSearchEnv:
         # arrival of robot i's reading of step s at node j: 2 t + phase (phase 0: the node's
         # own reading or a failure notice, 1: Alg. 1's exchange), -1 never (the bridge's logs)
         self.arrived = torch.full((E, N + 1, N, L), -1, dtype=torch.int32, device=dev)
-        self._scratch_t = torch.zeros(E * (N + 1) * mt, dtype=dtype, device=dev)
-        self._scratch_h = torch.zeros(E * (N + 1) * mh, dtype=dtype, device=dev)
+        self._scratch_t = torch.zeros(E * (N + 1) * mt + 1, dtype=dtype, device=dev)
+        self._scratch_h = torch.zeros(E * (N + 1) * mh + 1, dtype=dtype, device=dev)
         self._start = starts(spec)
         self.targets = torch.zeros((E, config.max_targets, 2), dtype=f64, device=dev)
         self.target_mask = torch.zeros((E, config.max_targets), dtype=torch.bool, device=dev)

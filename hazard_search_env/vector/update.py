@@ -26,12 +26,28 @@ def quiet_update(belief: torch.Tensor, scratch: torch.Tensor, node: torch.Tensor
     """Apply no-event readings in place: reading ``k`` of node ``node[k]`` with window
     ``cells[k]`` (``-1`` outside) and values ``values[k]``.
 
-    ``belief`` is ``(nodes, m)``; ``scratch`` a zero ``(nodes * m,)`` buffer, left zero.
+    ``belief`` is ``(nodes, m)``; ``scratch`` a zero ``(nodes * m + 1,)`` buffer (the last
+    slot takes the window entries outside the grid or with ``v = 0``), left zero.  The sums of
+    ``log1p(-v)`` are one ``index_add_`` in reading order either way; they are then applied
+    densely (every cell, keeping the untouched ones as they are) when the beliefs have fewer
+    cells than the readings have window entries, else at the touched entries only.  Both give
+    the same bits.
     """
     if node.numel() == 0:
         return
-    m = belief.shape[1]
+    n_nodes, m = belief.shape
+    dummy = n_nodes * m
     ok = (cells >= 0) & (values > 0.0)
+    if belief.numel() <= ok.numel():
+        flat = torch.where(ok, node[:, None] * m + cells, torch.full_like(cells, dummy))
+        lv = torch.where(ok, torch.log1p(-values), torch.zeros_like(values))
+        scratch.index_add_(0, flat.reshape(-1), lv.reshape(-1))
+        s = scratch[:dummy].view(n_nodes, m)
+        b = torch.exp(s)
+        new = belief * b / (1.0 - belief + belief * b)
+        belief.copy_(torch.where(s != 0.0, new, belief))
+        scratch.zero_()
+        return
     flat = (node[:, None] * m + cells)[ok]
     scratch.index_add_(0, flat, torch.log1p(-values[ok]))
     b = torch.exp(scratch[flat])
