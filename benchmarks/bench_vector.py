@@ -110,7 +110,7 @@ def profile(spec: str, steps: int) -> None:
         case = VecCase(sc, int(e))
         for _ in range(10):
             case.step()
-        pr = cProfile.Profile()
+        pr = cProfile.Profile(time.process_time)
         t0 = time.process_time()
         pr.enable()
         for _ in range(steps):

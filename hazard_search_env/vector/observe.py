@@ -44,18 +44,43 @@ def spread(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1, kx: int, ky: i
     return torch.matmul(torch.matmul(ox, w), oy.transpose(-1, -2)).reshape(B, N, -1)
 
 
+def _blocks(ov: torch.Tensor, side: float) -> int:
+    """``b`` if the overlaps ``ov (P, n)`` of ``P`` pixels with ``n`` cells are whole cells in
+    consecutive blocks of ``b`` (pixel ``p`` covers cells ``p b .. p b + b - 1`` exactly), else
+    0."""
+    P, n = ov.shape
+    if n % P:
+        return 0
+    b = n // P
+    want = torch.zeros_like(ov)
+    for p in range(P):
+        want[p, p * b:(p + 1) * b] = side
+    return b if torch.equal(ov, want) else 0
+
+
 def spread_global(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1) -> torch.Tensor:
     """:func:`spread` for pixel edges shared by every node, ``(P,)`` per axis, covering the
-    whole grid (the global rasters): the overlaps are computed once (``1 / area`` folded into
-    them) and the cells need no gather (all of them, in order).  ``occ (B, M, m)`` contiguous:
-    the ``y`` overlaps are one matrix product over every node's rows, ``(B, M, Px * Py)``."""
+    whole grid (the global rasters): the overlaps are computed once and the cells need no
+    gather (all of them, in order).  ``occ (B, M, m)`` contiguous, ``(B, M, Px * Py)``.
+
+    Where every pixel is a block of whole cells (the presets: 8 x 8 pixels over 16 x 16 or
+    80 x 80 cells) a pixel's count is the sum of its cells' occupancies (overlap = area);
+    otherwise two matrix products with the overlaps (``1 / area`` folded in)."""
     B, M, _ = occ.shape
     nx, ny = grid.shape
     _, ox = _overlaps(ex0[None], ex1[None], grid.cell[0], nx, nx)  # (1, Px, nx)
     _, oy = _overlaps(ey0[None], ey1[None], grid.cell[1], ny, ny)
-    ox = ox[0] / grid.area
-    t = torch.matmul(occ.reshape(B * M * nx, ny), oy[0].transpose(0, 1))  # (B M nx, Py)
-    return torch.matmul(ox, t.reshape(B * M, nx, -1)).reshape(B, M, -1)
+    ox, oy = ox[0], oy[0]
+    bx, by = _blocks(ox, grid.cell[0]), _blocks(oy, grid.cell[1])
+    if bx and by:
+        px, py = nx // bx, ny // by
+        t = occ.reshape(B * M * nx * py, by).sum(-1).reshape(B * M * px, bx, py)
+        acc = t[:, 0]
+        for k in range(1, bx):
+            acc = acc + t[:, k]
+        return acc.reshape(B, M, px * py)
+    t = torch.matmul(occ.reshape(B * M * nx, ny), oy.transpose(0, 1))  # (B M nx, Py)
+    return torch.matmul(ox / grid.area, t.reshape(B * M, nx, -1)).reshape(B, M, -1)
 
 
 def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t: torch.Tensor,
@@ -74,7 +99,11 @@ def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t:
     x0 = (q[..., 0] - lay.ego_extent)[..., None] + ar
     y0 = (q[..., 1] - lay.ego_extent)[..., None] + ar
     x1, y1 = x0 + lay.resolution, y0 + lay.resolution
-    out = torch.zeros((B, N, lay.size), dtype=dt, device=dev)
+    names = ("ego_targets", "ego_hazards", "ego_outside", "ego_robots", "global_targets",
+             "global_hazards", "state")
+    covered = sum(len(range(lay.size)[lay[k].slice]) for k in names) == lay.size
+    # every entry is written below when these channels tile the layout
+    out = (torch.empty if covered else torch.zeros)((B, N, lay.size), dtype=dt, device=dev)
     P_all, R_all = P.contiguous(), R.contiguous()
     P, R = P[:, :N], R[:, :N]
     kx, ky = spec.ego_cells(spec.target)
