@@ -117,3 +117,27 @@ def test_float32_senses_as_float64_does():
     assert torch.equal(a.log_z, b.log_z) and torch.equal(a.log_f, b.log_f)
     assert torch.equal(a.log_q, b.log_q) and int(a.log_z.sum()) > 0
     assert float((a.P - b.P.double()).abs().max()) < 1e-5
+
+
+@pytest.mark.parametrize("p_fp,p_f", [(0.01, 0.001), (0.001, 0.01), (0.1, 1e-4), (0.3, 0.2)])
+def test_reward_rule_with_its_dropped_nodes_matches_the_reference(p_fp, p_f):
+    """The batched reward (nodes dropped only where their terms are provably below 1e-13,
+    Mellin-Barnes moments by powers) against :func:`factored.information.reading_information`
+    on random windows, one environment of 6 robots as the single env's one call per step."""
+    from hazard_search_env.beliefs.factored.information import reading_information as ref
+    from hazard_search_env.vector.information import InformationRule, reading_information
+
+    rng = np.random.default_rng(3)
+    rule = InformationRule(p_fp, p_f, "cpu", torch.float64)
+    for peak in (0.05, 0.6):
+        n, M, K = 6, (90 if peak < 0.1 else 6), 9
+        p = rng.uniform(0, 1, (n, M)) ** rng.uniform(0.2, 4, (n, 1))
+        p[:, :5] = rng.choice([0.0, 1.0, 1e-14, 1 - 1e-14], (n, 5))
+        mu = peak * rng.uniform(0, 1, (n, M)) * (rng.uniform(0, 1, (n, M)) < 0.8)
+        r = rng.uniform(0, 1, (n, K)) ** 3
+        al = 0.1 * rng.uniform(0, 1, (n, K))
+        want = ref(np.where(mu > 0, p, 0.0), r, mu, al, p_fp=p_fp, p_f=p_f)
+        got = reading_information(rule, *(torch.as_tensor(x)[None] for x in
+                                          (np.where(mu > 0, p, 0.0), mu, r, al)))[0].numpy()
+        assert want.max() > 1e-4
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-11)
