@@ -170,12 +170,15 @@ def _affine(q: torch.Tensor, pz: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
     return torch.addcmul(q[:, None, :], pz[:, None, :], z)
 
 
-def _mb_powers(lg: torch.Tensor, h: torch.Tensor, n: int) -> torch.Tensor:
-    """``exp(-i k h log(1 - mu))`` for ``k = 0..n-1``: ``(R, n, W)`` from ``lg (R, W)`` and
-    the row's spacing ``h (R,)``, as products ``u^j v^l`` of the powers ``u = e^{-i h lg}``
-    (``l < 8``) and ``v = u^8`` (``j <= n / 8``) by repeated multiplication, as
+def _mb_moments(q: torch.Tensor, pm: torch.Tensor, lg: torch.Tensor, h: torch.Tensor,
+                n: int) -> torch.Tensor:
+    """``E[a^{-s_k}] = prod_j (q_j + pm_j e^{-i k h lg_j})``, ``k = 0..n-1``: ``(R, n)``,
+    for ``q = 1 - p``, ``pm = p (1 - mu)^{1 + sigma}``, ``lg (R, W)`` and the row's spacing
+    ``h (R,)``.  ``e^{-i k h lg} = v^j u^l`` (``k = 8 j + l``) with ``u = e^{-i h lg}``,
+    ``v = u^8``, both by repeated multiplication, as
     :func:`.factored.information._moments_arith` does (relative rounding ``<= 16 eps``, no
-    complex exponential per node)."""
+    complex exponential per node); the products ``v^j u^l`` are formed inside the fused
+    ``q + (pm v^j) u^l``."""
     ang = h[:, None] * lg
     u = _complex(torch.cos(ang), -torch.sin(ang))
     lo = [torch.ones_like(u), u]
@@ -186,10 +189,23 @@ def _mb_powers(lg: torch.Tensor, h: torch.Tensor, n: int) -> torch.Tensor:
     hi = [torch.ones_like(u), v]
     for _ in range(n_hi - 2):
         hi.append(hi[-1] * v)
+    cq = q.to(u.dtype)
+    pm_hi = torch.stack(hi[:n_hi], dim=1) * pm.to(u.dtype)[:, None, :]  # (R, n_hi, W)
     lo_t = torch.stack(lo, dim=1)  # (R, 8, W)
-    hi_t = torch.stack(hi[:n_hi], dim=1)  # (R, n_hi, W)
-    out = hi_t[:, :, None, :] * lo_t[:, None, :, :]
-    return out.reshape(lg.shape[0], n_hi * 8, lg.shape[1])[:, :n]
+    f = torch.addcmul(cq[:, None, None, :], pm_hi[:, :, None, :], lo_t[:, None, :, :])
+    return torch.prod(f, dim=-1).reshape(q.shape[0], n_hi * 8)[:, :n]
+
+
+def _y_moments(q: torch.Tensor, pz: torch.Tensor, ylg: torch.Tensor) -> torch.Tensor:
+    """``prod_j (q_j + pz_j e^{i ylg_j})`` for ``ylg (R, S, W)``: ``(R, S)``, the complex
+    factors written straight into a complex buffer's real view (no complex ``z`` first)."""
+    R, S, W = ylg.shape
+    dt = torch.complex128 if ylg.dtype == torch.float64 else torch.complex64
+    f = torch.empty((R, S, W), dtype=dt, device=ylg.device)
+    v = torch.view_as_real(f)
+    torch.addcmul(q[:, None, :], pz[:, None, :], torch.cos(ylg), out=v[..., 0])
+    torch.mul(pz[:, None, :], torch.sin(ylg), out=v[..., 1])
+    return torch.prod(f, dim=-1)
 
 
 def _cond_entropy(rule: InformationRule, p, lg, w, h_row, w_row, P_row):
@@ -207,10 +223,9 @@ def _cond_entropy(rule: InformationRule, p, lg, w, h_row, w_row, P_row):
     e_t = torch.prod(_affine(q, p, torch.exp(rule.t[None, :, None] * lg[:, None, :])), dim=-1)
     # complex exponents: 8 + i y (Abel-Plana, imaginary part), and the Mellin-Barnes nodes
     # -s_k: (1 - mu)^{-s} = (1 - mu)^{1 + sigma} e^{-i tau_k log(1 - mu)}
-    ylg = rule.y[None, :, None] * lg[:, None, :]
-    e_y = torch.prod(_affine(q, p * powers[-1], _complex(torch.cos(ylg), torch.sin(ylg))), dim=-1)
+    e_y = _y_moments(q, p * powers[-1], rule.y[None, :, None] * lg[:, None, :])
     mag = torch.exp((1.0 + quad.MB_SIGMA) * lg)
-    e_mb = torch.prod(_affine(q, p * mag, _mb_powers(lg, h_row, w_row.shape[1])), dim=-1)
+    e_mb = _mb_moments(q, p * mag, lg, h_row, w_row.shape[1])
     q0 = 1.0 - w
     kappa = w * c
     small = q0 < fm.Q0_FLOOR
