@@ -7,8 +7,11 @@ environment (the simulator's tensors, ``VecHazardSearchEnv`` state) at each ``nu
     OMP_NUM_THREADS=1 python benchmarks/bench_vector.py [--steps 5] [--repeats 2]
     OMP_NUM_THREADS=1 python benchmarks/bench_vector.py --profile paper:256,large:256
 
+    OMP_NUM_THREADS=1 python benchmarks/bench_vector.py --float32 paper:100,large:60
+
 ``--profile`` prints where one step's time goes instead (cProfile, the phases of
-``VecHazardSearchEnv.step``, over ``--steps`` steps after a warm-up of 10).
+``VecHazardSearchEnv.step``, over ``--steps`` steps after a warm-up of 10); ``--float32`` the
+float32 mode's error against float64 (8 environments, the same actions, ``scenario:steps``).
 """
 
 from __future__ import annotations
@@ -125,6 +128,35 @@ def profile(spec: str, steps: int) -> None:
             print(f"  {label:44s} {100 * cum / total:5.1f}%")
 
 
+def float32_error(spec: str, num_envs: int = 8, seed: int = 7) -> None:
+    """Largest float32-vs-float64 differences over ``scenario:steps`` (same actions): flipped
+    readings, occupancies, rewards, observations."""
+    for item in spec.split(","):
+        sc, steps = item.split(":")
+        steps = int(steps)
+        runs = {}
+        for dt in (torch.float64, torch.float32):
+            env = make_vec(num_envs, sc, seed=seed, max_cycles=steps + 1, dtype=dt,
+                           metrics="never")
+            gen = torch.Generator().manual_seed(4)
+            err = []
+            for _ in range(steps):
+                a = torch.rand((num_envs, env.n_robots, 2), generator=gen,
+                               dtype=torch.float64) * 2 - 1
+                o, r, *_ = env.step(a)
+                err.append((env.P.double().clone(), env.R.double().clone(), r.double(),
+                            o.double()))
+            runs[dt] = (env, err)
+        (a64, e64), (a32, e32) = runs[torch.float64], runs[torch.float32]
+        flips = int((a64.log_z != a32.log_z).sum() + (a64.log_f != a32.log_f).sum())
+        worst = [max(float((x[k] - y[k]).abs().max()) for x, y in zip(e64, e32, strict=True))
+                 for k in range(4)]
+        print(f"float32 {sc} {steps} steps x{num_envs}: flipped readings {flips}, target "
+              f"occupancies {worst[0]:.1e}, hazard occupancies {worst[1]:.1e}, rewards "
+              f"{worst[2]:.1e}, observations {worst[3]:.1e} (events {int(a64.log_z.sum())}, "
+              f"failures {int(a64.log_f.sum())})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=5)
@@ -133,7 +165,12 @@ def main() -> None:
     ap.add_argument("--scenarios", default="paper,large")
     ap.add_argument("--profile", default=None,
                     help="scenario:num_envs[,...]: print where a step's time goes instead")
+    ap.add_argument("--float32", default=None,
+                    help="scenario:steps[,...]: print the float32 mode's error instead")
     args = ap.parse_args()
+    if args.float32:
+        float32_error(args.float32)
+        return
     if args.profile:
         profile(args.profile, args.steps)
         return
