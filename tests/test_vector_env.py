@@ -99,3 +99,45 @@ def test_float32_stays_close_to_float64():
     err_p = max(float((x[2] - y[2].double()).abs().max()) for x, y in zip(a, b, strict=True))
     err_r = max(float((x[1] - y[1].double()).abs().max()) for x, y in zip(a, b, strict=True))
     assert err_p < 1e-4 and err_r < 1e-4, (err_p, err_r)
+
+
+def test_float32_senses_as_float64_does():
+    """Positions, truth and the sensing comparisons are float64 in the float32 mode, and the
+    event update's signed subset sums too: the same draws give the same readings, and the
+    beliefs stay within float32 rounding (large: clustered events, failures)."""
+    envs = {}
+    for dt in (torch.float64, torch.float32):
+        env = make_vec(2, "large", seed=7, max_cycles=31, dtype=dt, metrics="never")
+        gen = torch.Generator().manual_seed(4)
+        for _ in range(30):
+            env.step(torch.rand((2, env.n_robots, 2), generator=gen, dtype=torch.float64) * 2 - 1)
+        envs[dt] = env
+    a, b = envs[torch.float64], envs[torch.float32]
+    assert b.q.dtype == torch.float64 and b.P.dtype == torch.float32
+    assert torch.equal(a.log_z, b.log_z) and torch.equal(a.log_f, b.log_f)
+    assert torch.equal(a.log_q, b.log_q) and int(a.log_z.sum()) > 0
+    assert float((a.P - b.P.double()).abs().max()) < 1e-5
+
+
+@pytest.mark.parametrize("p_fp,p_f", [(0.01, 0.001), (0.001, 0.01), (0.1, 1e-4), (0.3, 0.2)])
+def test_reward_rule_with_its_dropped_nodes_matches_the_reference(p_fp, p_f):
+    """The batched reward (nodes dropped only where their terms are provably below 1e-13,
+    Mellin-Barnes moments by powers) against :func:`factored.information.reading_information`
+    on random windows, one environment of 6 robots as the single env's one call per step."""
+    from hazard_search_env.beliefs.factored.information import reading_information as ref
+    from hazard_search_env.vector.information import InformationRule, reading_information
+
+    rng = np.random.default_rng(3)
+    rule = InformationRule(p_fp, p_f, "cpu", torch.float64)
+    for peak in (0.05, 0.6):
+        n, M, K = 6, (90 if peak < 0.1 else 6), 9
+        p = rng.uniform(0, 1, (n, M)) ** rng.uniform(0.2, 4, (n, 1))
+        p[:, :5] = rng.choice([0.0, 1.0, 1e-14, 1 - 1e-14], (n, 5))
+        mu = peak * rng.uniform(0, 1, (n, M)) * (rng.uniform(0, 1, (n, M)) < 0.8)
+        r = rng.uniform(0, 1, (n, K)) ** 3
+        al = 0.1 * rng.uniform(0, 1, (n, K))
+        want = ref(np.where(mu > 0, p, 0.0), r, mu, al, p_fp=p_fp, p_f=p_f)
+        got = reading_information(rule, *(torch.as_tensor(x)[None] for x in
+                                          (np.where(mu > 0, p, 0.0), mu, r, al)))[0].numpy()
+        assert want.max() > 1e-4
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-11)

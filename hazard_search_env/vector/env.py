@@ -38,7 +38,7 @@ from hazard_search_env.vector.information import InformationRule, reading_inform
 from hazard_search_env.vector.metrics import episode_metrics
 from hazard_search_env.vector.observe import observe
 from hazard_search_env.vector.random import PURPOSE, uniform
-from hazard_search_env.vector.rows import local_rows
+from hazard_search_env.vector.rows import Rows, local_rows
 from hazard_search_env.vector.spec import VecSpec
 from hazard_search_env.vector.truth import draw_truth, sense, starts
 from hazard_search_env.vector.update import event_update, quiet_update
@@ -71,6 +71,23 @@ def make_vec(num_envs: int, scenario: str = "paper", *, device: str | torch.devi
     return env
 
 
+def _flat(rows: Rows) -> Rows:
+    """``rows`` of ``(E, N)`` readings as ``(E * N)`` rows."""
+    w = rows.cells.shape[-1]
+    return Rows(rows.ix0.reshape(-1), rows.iy0.reshape(-1), rows.cells.reshape(-1, w),
+                rows.values.reshape(-1, w))
+
+
+def _take(tables: list[Rows], idx: torch.Tensor) -> Rows:
+    """Rows ``idx`` of the tables stacked one after the other."""
+    if len(tables) > 1:
+        t = Rows(*(torch.cat([getattr(r, f) for r in tables]) for f in
+                   ("ix0", "iy0", "cells", "values")))
+    else:
+        t = tables[0]
+    return Rows(t.ix0[idx], t.iy0[idx], t.cells[idx], t.values[idx])
+
+
 class VecHazardSearchEnv:
     """``num_envs`` hazard-search episodes with factored beliefs, stepped together.
 
@@ -94,11 +111,15 @@ class VecHazardSearchEnv:
 
     Attributes (tensors, environment index first)
     ----------
-    q : (E, N, 2) positions; t : (E,) step; birth, incarnation, failures : (E, N)
+    q : (E, N, 2) positions (float64 in every dtype, as are ``targets``, ``hazards``,
+        ``log_q``); t : (E,) step; birth, incarnation, failures : (E, N)
     P : (E, N + 1, m_t) target occupancies of the robots and (last) the base station
     R : (E, N + 1, m_h) hazard occupancies
     held : (E, N, N + 1) Alg. 1's bookkeeping (:mod:`.comms`)
-    log_q, log_z : (E, N, max_cycles, 2), (E, N, max_cycles) every robot's own readings
+    log_q, log_z, log_f : (E, N, max_cycles, 2), (E, N, max_cycles) every robot's own
+        readings (position, detection, failure), one slot per step
+    arrived : (E, N + 1, N, max_cycles) int32, when (``2 t + phase``) node ``j`` got robot
+        ``i``'s reading of step ``s`` (-1: not held), for :mod:`.bridge`'s belief logs
     """
 
     def __init__(self, config: HazardSearchConfig, num_envs: int, *,
@@ -122,15 +143,19 @@ class VecHazardSearchEnv:
         self.observation_layout = spec.layout
         self.obs_dim = spec.layout.size
         self.rule = InformationRule(config.p_fp, config.p_f, spec.device, dtype)
-        self._tpat = spec.tensor(spec.target.pattern)
-        self._hpat = spec.tensor(spec.hazard.pattern)
+        # positions, the truth and the model rows are float64 in every dtype (the motion and
+        # the sensing comparisons then match the float64 env's: no detection draw flips);
+        # the beliefs, rewards and rasters are in ``dtype``
+        f64 = torch.float64
+        self._tpat = spec.tensor(spec.target.pattern, f64)
+        self._hpat = spec.tensor(spec.hazard.pattern, f64)
         mt, mh = spec.target.n_cells, spec.hazard.n_cells
         self._p0 = prior_mean(config.max_targets, mt, config.prior) / mt
         self._r0 = prior_mean(config.max_hazards, mh, config.prior) / mh
         dev = spec.device
         L = spec.max_cycles
         z64 = dict(dtype=torch.int64, device=dev)
-        self.q = torch.zeros((E, N, 2), dtype=dtype, device=dev)
+        self.q = torch.zeros((E, N, 2), dtype=f64, device=dev)
         self.t = torch.zeros(E, **z64)
         self.birth = torch.zeros((E, N), **z64)
         self.incarnation = torch.zeros((E, N), **z64)
@@ -139,14 +164,18 @@ class VecHazardSearchEnv:
         self.P = torch.full((E, N + 1, mt), self._p0, dtype=dtype, device=dev)
         self.R = torch.full((E, N + 1, mh), self._r0, dtype=dtype, device=dev)
         self.held = torch.full((E, N, N + 1), -1, **z64)
-        self.log_q = torch.zeros((E, N, L, 2), dtype=dtype, device=dev)
+        self.log_q = torch.zeros((E, N, L, 2), dtype=f64, device=dev)
         self.log_z = torch.zeros((E, N, L), dtype=torch.bool, device=dev)
-        self._scratch_t = torch.zeros(E * (N + 1) * mt, dtype=dtype, device=dev)
-        self._scratch_h = torch.zeros(E * (N + 1) * mh, dtype=dtype, device=dev)
+        self.log_f = torch.zeros((E, N, L), dtype=torch.bool, device=dev)
+        # arrival of robot i's reading of step s at node j: 2 t + phase (phase 0: the node's
+        # own reading or a failure notice, 1: Alg. 1's exchange), -1 never (the bridge's logs)
+        self.arrived = torch.full((E, N + 1, N, L), -1, dtype=torch.int32, device=dev)
+        self._scratch_t = torch.zeros(E * (N + 1) * mt + 1, dtype=dtype, device=dev)
+        self._scratch_h = torch.zeros(E * (N + 1) * mh + 1, dtype=dtype, device=dev)
         self._start = starts(spec)
-        self.targets = torch.zeros((E, config.max_targets, 2), dtype=dtype, device=dev)
+        self.targets = torch.zeros((E, config.max_targets, 2), dtype=f64, device=dev)
         self.target_mask = torch.zeros((E, config.max_targets), dtype=torch.bool, device=dev)
-        self.hazards = torch.zeros((E, config.max_hazards, 2), dtype=dtype, device=dev)
+        self.hazards = torch.zeros((E, config.max_hazards, 2), dtype=f64, device=dev)
         self.hazard_mask = torch.zeros((E, config.max_hazards), dtype=torch.bool, device=dev)
         self.seed = 0
         self.last_uniforms = torch.zeros((E, 2, N), dtype=torch.float64, device=dev)
@@ -194,7 +223,7 @@ class VecHazardSearchEnv:
                 raise ValueError(f"unknown reset options {sorted(unknown)}")
             for name, pts, mask in (("targets", tg, tm), ("hazards", hz, hm)):
                 if name in options:
-                    v = spec.tensor(options[name]).expand(len(idx), -1, 2)
+                    v = spec.tensor(options[name], torch.float64).expand(len(idx), -1, 2)
                     if v.shape[1] > pts.shape[1]:
                         raise ValueError(f"{name} may hold at most {pts.shape[1]} points")
                     pts.zero_()
@@ -205,7 +234,7 @@ class VecHazardSearchEnv:
         self.hazards[idx], self.hazard_mask[idx] = hz, hm
         start = self._start
         if options and "robots" in options:
-            start = spec.tensor(options["robots"]).reshape(self.n_robots, 2)
+            start = spec.tensor(options["robots"], torch.float64).reshape(self.n_robots, 2)
         self.q[idx] = start
         for name in ("t",):
             getattr(self, name)[idx] = 0
@@ -215,13 +244,15 @@ class VecHazardSearchEnv:
         self.R[idx] = self._r0
         self.held[idx] = -1
         self.log_z[idx] = False
+        self.log_f[idx] = False
+        self.arrived[idx] = -1
         self.log_q[idx] = 0.0
         self.last_failed[idx] = False
         self.last_adjacency[idx] = False
 
     # ---- step ----------------------------------------------------------------------------
     def _actions(self, actions) -> torch.Tensor:
-        a = torch.as_tensor(actions, device=self.device).to(self.dtype)
+        a = torch.as_tensor(actions, device=self.device).to(torch.float64)
         shape = (self.num_envs, self.n_robots, 2)
         if tuple(a.shape) != shape:
             raise ValueError(f"actions must have shape {shape}, got {tuple(a.shape)}")
@@ -245,8 +276,8 @@ class VecHazardSearchEnv:
         q = torch.stack([q[..., 0].clamp(0.0, c.width), q[..., 1].clamp(0.0, c.height)], -1)
         self.q = q
         # reward: the information of the coming readings under the pre-step beliefs
-        trow = local_rows(spec.target, q, self._tpat)
-        hrow = local_rows(spec.hazard, q, self._hpat)
+        trow = self._rows(spec.target, q, self._tpat)
+        hrow = self._rows(spec.hazard, q, self._hpat)
         if c.reward_mode == "mi":
             gain = self._gains(trow, hrow)
         else:
@@ -256,17 +287,19 @@ class VecHazardSearchEnv:
         u = uniform(self.seed, self._envs, self.episode, t, PURPOSE["sense"], (2, N))
         self.last_uniforms = u
         failed, z = sense(spec, q, self.targets, self.target_mask, self.hazards,
-                          self.hazard_mask, u.to(dt))
+                          self.hazard_mask, u)
         slot = (t - 1).clamp(max=spec.max_cycles - 1)
         self.log_q[self._envs, :, slot] = q
         self.log_z[self._envs, :, slot] = z
+        self.log_f[self._envs, :, slot] = failed
         # communicate (Alg. 1)
-        base = spec.tensor(spec.base).expand(E, 1, 2)
+        base = spec.tensor(spec.base, torch.float64).expand(E, 1, 2)
         near = disk(torch.cat([q, base], dim=1), c.comm_radius)
         adj, d = route(self.held, self.birth, t, near, failed)
         self.last_adjacency = adj
+        self._record_arrivals(d, t)
         # incorporate
-        self._incorporate(d)
+        self._incorporate(d, trow, hrow)
         if c.reward_mode == "mi":
             r = gain.clone()
         else:
@@ -292,6 +325,13 @@ class VecHazardSearchEnv:
             obs = self.reset_at(done)
         return obs, r, terminated, truncated, infos
 
+    def _rows(self, grid, q: torch.Tensor, pattern: torch.Tensor) -> Rows:
+        """Model rows at float64 positions, their values in the env's dtype."""
+        rows = local_rows(grid, q, pattern)
+        if rows.values.dtype != self.dtype:
+            rows.values = rows.values.to(self.dtype)
+        return rows
+
     def _gains(self, trow, hrow) -> torch.Tensor:
         N = self.n_robots
         p = self._window(self.P[:, :N], trow)
@@ -304,34 +344,66 @@ class VecHazardSearchEnv:
     def _window(belief: torch.Tensor, rows) -> torch.Tensor:
         return torch.gather(belief, 2, rows.cells.clamp(min=0))
 
-    def _incorporate(self, d) -> None:
+    def _delivered_rows(self, d, trow: Rows, hrow: Rows) -> tuple[Rows, Rows]:
+        """Model rows of every delivered reading: a reading of this step from the rows of the
+        reward (the same position, computed once), an older one (a backlog) from one
+        evaluation per distinct reading, however many nodes it reaches."""
+        E, N, L = self.num_envs, self.n_robots, self.spec.max_cycles
+        src = d.env * N + d.sender
+        back = d.step != self.t[d.env]
+        tabs_t, tabs_h = [_flat(trow)], [_flat(hrow)]
+        if bool(back.any()):
+            key = src[back] * L + (d.step[back] - 1)
+            uk, inv = torch.unique(key, return_inverse=True)
+            pos = self.log_q.view(E * N * L, 2)[uk]
+            tabs_t.append(self._rows(self.spec.target, pos, self._tpat))
+            tabs_h.append(self._rows(self.spec.hazard, pos, self._hpat))
+            src = src.clone()
+            src[back] = E * N + inv
+        return _take(tabs_t, src), _take(tabs_h, src)
+
+    def _record_arrivals(self, d, t: torch.Tensor) -> None:
+        """``arrived`` of this step's deliveries and notices (in the single env's batch order:
+        own reading and notices by sender, then the exchange by sender and step)."""
+        N = self.n_robots
+        j = d.node - d.env * (N + 1)
+        own = j == d.sender
+        self.arrived[d.env, j, d.sender, d.step - 1] = (2 * t[d.env] + (~own).to(t.dtype)
+                                                       ).to(torch.int32)
+        if d.notice_env.numel():
+            nj = d.notice_node - d.notice_env * (N + 1)
+            tn = t[d.notice_env]
+            self.arrived[d.notice_env, nj, d.notice_sender, tn - 1] = (2 * tn).to(torch.int32)
+
+    def _incorporate(self, d, trow: Rows, hrow: Rows) -> None:
         spec, c = self.spec, self.config
         N = self.n_robots
-        pos = self.log_q[d.env, d.sender, d.step - 1]  # (K, 2)
         zz = self.log_z[d.env, d.sender, d.step - 1]
         Pf = self.P.view(-1, spec.target.n_cells)
         Rf = self.R.view(-1, spec.hazard.n_cells)
-        # hazards: every delivered reading is a no-event (f = 0); notices are events
-        hr = local_rows(spec.hazard, pos, self._hpat)
+        tr, hr = self._delivered_rows(d, trow, hrow)
+        # hazards: every delivered reading is a no-event (f = 0); notices are events (the
+        # failure site is this step's position: the reward's rows)
         quiet_update(Rf, self._scratch_h, d.node, hr.cells, hr.values)
         if d.notice_env.numel():
-            npos = self.q[d.notice_env, d.notice_sender]
-            nr = local_rows(spec.hazard, npos, self._hpat)
+            nr = _take([_flat(hrow)], d.notice_env * N + d.notice_sender)
             event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
                          1.0 - c.p_f)
-        tr = local_rows(spec.target, pos, self._tpat)
         quiet = ~zz
         quiet_update(Pf, self._scratch_t, d.node[quiet], tr.cells[quiet], tr.values[quiet])
         event_update(Pf, spec.target, d.node[zz], tr.ix0[zz], tr.iy0[zz], tr.cells[zz],
                      tr.values[zz], 1.0 - c.p_fp)
-        del N
 
     def _replace(self, failed: torch.Tensor) -> None:
         N = self.n_robots
         fm = failed[:, :, None]
-        self.P[:, :N] = torch.where(fm, self.P[:, N:N + 1], self.P[:, :N])
-        self.R[:, :N] = torch.where(fm, self.R[:, N:N + 1], self.R[:, :N])
-        base = self.spec.tensor(self.spec.base)
+        # copy the base's belief into the failed robots only (not a rewrite of every belief)
+        fe, fi = torch.nonzero(failed, as_tuple=True)
+        if fe.numel():
+            self.P[fe, fi] = self.P[fe, N]
+            self.R[fe, fi] = self.R[fe, N]
+            self.arrived[fe, fi] = self.arrived[fe, N]
+        base = self.spec.tensor(self.spec.base, torch.float64)
         self.q = torch.where(fm, base, self.q)
         self.incarnation += failed.to(torch.int64)
         self.failures += failed.to(torch.int64)
@@ -341,7 +413,8 @@ class VecHazardSearchEnv:
     # ---- observations and infos -----------------------------------------------------------
     def _observe(self) -> torch.Tensor:
         N = self.n_robots
-        return observe(self.spec, self.P[:, :N], self.R[:, :N], self.q, self.t, self.birth,
+        del N
+        return observe(self.spec, self.P, self.R, self.q.to(self.dtype), self.t, self.birth,
                        self.obs_dtype)
 
     def entropy(self) -> torch.Tensor:
