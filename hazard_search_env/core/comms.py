@@ -38,6 +38,18 @@ and beliefs skip keys they hold, so no reading counts twice whatever arrives twi
 node's belief is known to hold (:attr:`Communication.delivered`; a replaced robot's belief is a
 copy of the base station's) can never be news to anyone and is dropped from its robot's outbox.
 What is then no longer sent is what the receivers already hold, so pruning changes no belief.
+
+**Multi-hop** (``multihop=True``; off by default, when the protocol is Alg. 1 as above): every
+node, the base station included, also passes on the readings it received (relay).  A node's
+*relay log* is every reading it holds, in the order it got them (its own readings, notices,
+readings from others); at a contact each side sends the entries of its log it has not offered
+to the other yet, less those the other holds or has in flight (the link's acknowledgements,
+as above).  A reading received in step ``t`` is passed on from step ``t + 1`` (one hop per
+step, whatever the order of the pairs), and it reaches each node at most once per robot's
+life: the faults, draws and losses are those above, message for message.  A failed robot's
+successor holds what the base station holds and relays it.  Relay logs are pruned of readings
+every node that may still receive holds (a slot per reading stays behind, as in the beliefs'
+own logs).
 """
 
 from __future__ import annotations
@@ -89,6 +101,9 @@ class Communication:
     rng : numpy.random.Generator, optional
         The draws of the faults; required when ``drop_prob`` or ``radio_failure_prob`` is
         above 0.
+    multihop : bool
+        Also relay the readings received from others (default ``False``: Alg. 1's one hop;
+        see the module notes).
 
     Attributes
     ----------
@@ -103,8 +118,8 @@ class Communication:
     """
 
     def __init__(self, n_robots: int, radius: float, drop_prob: float = 0.0, delay: int = 0,
-                 rng: np.random.Generator | None = None, radio_failure_prob: float = 0.0
-                 ) -> None:
+                 rng: np.random.Generator | None = None, radio_failure_prob: float = 0.0,
+                 multihop: bool = False) -> None:
         self.n_robots = int(n_robots)
         self.radius = float(radius)
         if not 0.0 <= float(drop_prob) <= 1.0:
@@ -131,6 +146,21 @@ class Communication:
         self.radio_ok = np.ones(self.n_robots, dtype=bool)
         # (arrival, receiver, receiver epoch, sender, sender epoch, sent at, readings, outbox?)
         self._in_flight: deque = deque()
+        if not isinstance(multihop, (bool, np.bool_)):
+            raise ValueError(f"multihop must be a bool, got {multihop!r}")
+        self.multihop = bool(multihop)
+        if self.multihop:
+            #: the keys each node's belief holds (or takes in this step's batch)
+            self.held: list[set] = [set() for _ in range(n)]
+            #: each node's relay log: what it holds, in arrival order (``None``: pruned)
+            self.relay_logs: list[list[Measurement | None]] = [[] for _ in range(n)]
+            self._index: list[dict] = [{} for _ in range(n)]  # key -> slot in the relay log
+            self._pending: list[set] = [set() for _ in range(n)]  # keys in flight to the node
+            self._staged: list[list[Measurement]] = [[] for _ in range(n)]  # relayed next step
+            #: ``offered[i, j]``: the slots of ``i``'s relay log offered to ``j`` (acknowledged)
+            self.offered = np.zeros((n, n), dtype=np.int64)
+            self._candidates: set = set()  # keys that reached a node in this step
+            self._recheck = False  # the receivers changed: every live key is a candidate
 
     @property
     def base(self) -> int:
@@ -147,8 +177,60 @@ class Communication:
         steps = self._steps[m.robot]
         if steps and m.step < steps[-1]:
             raise ValueError(f"measurements must be recorded in step order, got {m.key}")
+        if self.multihop:  # straight into its relay log: sent in this step's contacts
+            self._steps[m.robot] = [m.step]
+            self.held[m.robot].add(m.key)
+            self._candidates.add(m.key)
+            self._index[m.robot][m.key] = len(self.relay_logs[m.robot])
+            self.relay_logs[m.robot].append(m)
+            return
         self.own_logs[m.robot].append(m)
         steps.append(m.step)
+
+    # ---- multi-hop bookkeeping -------------------------------------------------------------
+    def _hold(self, node: int, msgs: list) -> None:
+        """``node``'s belief takes ``msgs`` now; it relays them from its next contact step."""
+        held = self.held[node]
+        for m in msgs:
+            held.add(m.key)
+            self._candidates.add(m.key)
+        self._staged[node].extend(msgs)
+
+    def _flush(self, node: int) -> None:
+        log, index = self.relay_logs[node], self._index[node]
+        for m in self._staged[node]:
+            index[m.key] = len(log)
+            log.append(m)
+        self._staged[node] = []
+
+    def _offer(self, sender: int, receiver: int) -> list[Measurement]:
+        """The entries of ``sender``'s relay log not yet offered to ``receiver``, less what it
+        holds or has in flight."""
+        log = self.relay_logs[sender]
+        held, pending = self.held[receiver], self._pending[receiver]
+        return [m for m in log[int(self.offered[sender, receiver]):]
+                if m is not None and m.key not in held and m.key not in pending]
+
+    def _prune_relays(self) -> None:
+        """Drop from every relay log the readings every node that may still receive holds."""
+        n = self.n_robots
+        receivers = [self.held[r] for r in range(n) if self.radio_ok[r]] + [self.held[n]]
+        if self._recheck:
+            cands = set().union(*(ix.keys() for ix in self._index))
+        else:
+            cands = self._candidates
+        for key in cands:
+            if all(key in h for h in receivers):
+                for log, index in zip(self.relay_logs, self._index, strict=True):
+                    slot = index.pop(key, None)
+                    if slot is not None:
+                        log[slot] = None
+        self._candidates = set()
+        self._recheck = False
+
+    def relay_backlog(self) -> list[int]:
+        """Live (unpruned) entries of each node's relay log (multi-hop only)."""
+        return [len(ix) for ix in self._index]
 
     def _since(self, robot: int, tau: int) -> list[Measurement]:
         return self.own_logs[robot][bisect_right(self._steps[robot], tau):]
@@ -164,6 +246,15 @@ class Communication:
         self.delivered[robot, robot] = _NEVER
         self._epoch[robot] += 1
         self.radio_ok[robot] = True  # its successor has a working radio
+        if self.multihop:
+            self.held[robot] = set()
+            self.relay_logs[robot] = []
+            self._index[robot] = {}
+            self._pending[robot] = set()
+            self._staged[robot] = []
+            self.offered[robot, :] = 0
+            self.offered[:, robot] = 0
+            self._recheck = True
 
     def _dropped(self, count: int) -> np.ndarray:
         """Which of ``count`` messages are lost (no draw without drops)."""
@@ -176,9 +267,13 @@ class Communication:
         """Deliver ``msgs`` now (``delay = 0``) or put them in flight."""
         if self.delay == 0:
             inbox[receiver].extend(msgs)
-            if outbox:
+            if self.multihop:
+                self._hold(receiver, msgs)
+            elif outbox:
                 self.delivered[sender, receiver] = t
             return
+        if self.multihop:
+            self._pending[receiver].update(m.key for m in msgs)
         self._in_flight.append((t + self.delay, receiver, int(self._epoch[receiver]), sender,
                                 int(self._epoch[sender]), t, msgs, outbox))
 
@@ -189,6 +284,10 @@ class Communication:
             _, r, r_epoch, s, s_epoch, sent_at, msgs, outbox = q.popleft()
             if self._epoch[r] != r_epoch or (r < self.n_robots and not self.radio_ok[r]):
                 continue  # the receiver failed, or its radio did, meanwhile: lost
+            if self.multihop:
+                self._pending[r].difference_update(m.key for m in msgs)
+                msgs = [m for m in msgs if m.key not in self.held[r]]
+                self._hold(r, msgs)
             inbox[r].extend(msgs)
             if outbox and self._epoch[s] == s_epoch:
                 self.delivered[s, r] = max(self.delivered[s, r], sent_at)
@@ -217,7 +316,10 @@ class Communication:
         n = self.n_robots
         failed = np.asarray(failed, dtype=bool)
         if self.radio_failure_prob > 0.0:
+            before = int(self.radio_ok.sum())
             self.radio_ok &= ~(self.rng.random(n) < self.radio_failure_prob)
+            if self.multihop and int(self.radio_ok.sum()) != before:
+                self._recheck = True  # fewer receivers: more readings held by all of them
         nodes = np.vstack([robot_positions, np.asarray(base_position, dtype=np.float64)[None]])
         near = disk_adjacency(nodes, self.radius)
         batches: list[list[Measurement]] = [[] for _ in range(n + 1)]
@@ -244,6 +346,15 @@ class Communication:
             self._arrivals(t, inbox)
         for j in range(n + 1):
             batches[j].extend(inbox[j])
+        if self.multihop:
+            for j in range(n + 1):
+                self._flush(j)
+            for j in np.flatnonzero(failed):  # its successor starts from the base's belief
+                self.held[j] = set(self.held[n])
+                self.relay_logs[j] = [m for m in self.relay_logs[n] if m is not None]
+                self._index[j] = {m.key: k for k, m in enumerate(self.relay_logs[j])}
+            self._prune_relays()
+            return adj[:n, :n], batches
         if failed.any():
             for j in np.flatnonzero(failed):  # its successor starts from the base's belief
                 self.delivered[:, j] = self.delivered[:, n]
@@ -280,6 +391,9 @@ class Communication:
             adj &= act[:, None] & act[None, :]
         adj, inbox = self._exchange(t, adj)
         self._arrivals(t, inbox)
+        if self.multihop:
+            for j in range(self.n_robots + 1):
+                self._flush(j)
         return adj, inbox
 
     def _exchange(self, t: int, adj: np.ndarray) -> tuple[np.ndarray, list[list]]:
@@ -292,6 +406,16 @@ class Communication:
                  if last[i, j] < t]
         lost = self._dropped(2 * len(pairs)).tolist() if self.drop_prob > 0.0 else None
         sent = self.sent
+        if self.multihop:  # both sides relay their logs, the base station's included
+            offered = self.offered
+            for k, (i, j) in enumerate(pairs):
+                for a, b, drop in ((i, j, lost and lost[2 * k]), (j, i, lost and lost[2 * k + 1])):
+                    if not drop:
+                        self._send(t, a, b, self._offer(a, b), inbox, outbox=True)
+                        offered[a, b] = len(self.relay_logs[a])
+                        sent[a, b] = t
+                last[i, j] = last[j, i] = t
+            return adj, inbox
         for k, (i, j) in enumerate(pairs):
             # the base has no readings of its own; a lost message is resent at the next contact
             if i < n and not (lost and lost[2 * k]):

@@ -140,6 +140,9 @@ class HazardSearchConfig:
     comm_delay : every delivered message arrives exactly this many steps after it was sent (0).
     comm_radio_failure_prob : per-step probability that a working robot's radio fails for the
         rest of its life (0): it neither sends nor receives, and its failure goes unheard.
+    comm_multihop : ``False`` (Alg. 1: a robot sends only its own readings, one hop) or
+        ``True``: every node also relays the readings it received, each reaching a node at
+        most once (:mod:`.comms`, "Multi-hop").  Not the paper's protocol.
     approximation : MI approximation for the reference controller (``"ff"``).
 
     Environment
@@ -202,6 +205,7 @@ class HazardSearchConfig:
     comm_drop_prob: float = 0.0
     comm_delay: int = 0
     comm_radio_failure_prob: float = 0.0
+    comm_multihop: bool = False
     approximation: str = "ff"
     # environment
     max_cycles: int = 200
@@ -236,7 +240,7 @@ class HazardSearchConfig:
               low_open=low_open and name not in low_len)
 
         for name in ("shared_belief", "team_reward", "terminate_on_confidence",
-                     "batch_invariant"):
+                     "batch_invariant", "comm_multihop"):
             v = getattr(self, name)
             if not isinstance(v, (bool, np.bool_)):
                 raise ValueError(f"{name} must be a bool, got {v!r}")

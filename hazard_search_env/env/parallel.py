@@ -222,7 +222,8 @@ class HazardSearchParallelEnv(ParallelEnv):
                            hazards=options.get("hazards"), robots=options.get("robots"))
         self.comms = Communication(cfg.n_robots, cfg.comm_radius, drop_prob=cfg.comm_drop_prob,
                                    delay=cfg.comm_delay, rng=self._comm_rng(),
-                                   radio_failure_prob=cfg.comm_radio_failure_prob)
+                                   radio_failure_prob=cfg.comm_radio_failure_prob,
+                                   multihop=cfg.comm_multihop)
         memo = self._new_memo()  # one for every belief: rows and likelihoods are computed once
         if cfg.shared_belief:
             team = self._new_belief(memo)
