@@ -203,7 +203,7 @@ def test_config_fields_of_the_factored_belief():
     with pytest.raises(ValueError, match="target cells along x"):
         HazardSearchConfig(belief="factored", width=5000.0, min_leaf_size=1.0)
     with pytest.raises(ValueError, match="scenario must be one of"):
-        HazardSearchConfig.from_scenario("huge")
+        HazardSearchConfig.from_scenario("gigantic")
     large = HazardSearchConfig.from_scenario("large", n_robots=40)
     assert large.belief == "factored" and large.n_robots == 40 and large.width >= 100
     assert set(SCENARIOS) >= {"paper", "large"}

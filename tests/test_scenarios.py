@@ -20,7 +20,8 @@ from hazard_search_env.scenarios.presets import scenario_fields
 
 def test_the_registry_is_the_documented_one_and_read_only():
     assert TOP_SCENARIOS is SCENARIOS
-    assert set(SCENARIOS) == {"paper", "large"}
+    assert set(SCENARIOS) == {"paper", "large", "dense-hazards", "many-targets", "sparse-comms",
+                              "huge"}  # the suite (tests/test_suite_scenarios.py)
     with pytest.raises(TypeError):
         SCENARIOS["mine"] = {}  # type: ignore[index]
     with pytest.raises(TypeError):
@@ -105,8 +106,9 @@ def test_unknown_scenarios_and_fields_are_refused():
                   lambda n: HazardSearchParallelEnv(scenario=n),
                   lambda n: hazard_search_v0.parallel_env(scenario=n),
                   lambda n: gym.make("HazardSearchTeam-v0", scenario=n)):
-        with pytest.raises(ValueError, match=r"scenario must be one of \['large', 'paper'\]"):
-            build("huge")
+        with pytest.raises(ValueError, match=r"scenario must be one of \['dense-hazards', "
+                           r"'huge', 'large', 'many-targets', 'paper', 'sparse-comms'\]"):
+            build("gigantic")
     with pytest.raises(ValueError, match="unknown config keys"):
         HazardSearchConfig.from_scenario("paper", robots=3)
     with pytest.raises(ValueError, match="not both"):
