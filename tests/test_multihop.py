@@ -1,4 +1,4 @@
-"""Multi-hop communication (``comm_multihop``, issue 23 item 2): every node relays what it
+"""Multi-hop communication (``comm_multihop``): every node relays what it
 received, each reading reaches a node at most once, nothing is counted twice, under the faults
 too; determinism, outbox pruning, and the default (off) untouched."""
 

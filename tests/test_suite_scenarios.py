@@ -1,4 +1,4 @@
-"""The scenario suite (issue 23 item 1): at least six registered presets, one file each, each
+"""The scenario suite: at least six registered presets, one file each, each
 with a purpose naming its question; each feasible for its own config checks, under the default
 memory budget, building, resetting and stepping in the ParallelEnv (``paper`` also with the
 factored belief), with and without multi-hop; and each accepted by the batched simulator."""
