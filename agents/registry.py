@@ -16,6 +16,7 @@ must be trusted; ``ppo:`` and ``learned:`` directories are data, checked file by
 from __future__ import annotations
 
 import contextlib
+import difflib
 import importlib
 import textwrap
 from collections.abc import Callable
@@ -92,7 +93,13 @@ def _is_user_spec(spec: str) -> bool:
 
 
 def _unknown(spec: str) -> ValueError:
-    return ValueError(f"unknown policy {spec!r}; known: {', '.join(POLICY_SPECS)}")
+    hint = ""
+    if isinstance(spec, str):
+        name, sep, param = spec.partition(":")
+        close = difflib.get_close_matches(name, list(POLICY_KINDS), n=1, cutoff=0.6)
+        if close:
+            hint = f" (did you mean {close[0] + sep + param!r}?)"
+    return ValueError(f"unknown policy {spec!r}{hint}; known: {', '.join(POLICY_SPECS)}")
 
 
 def make_policy(spec: str):

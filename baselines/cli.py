@@ -3,11 +3,18 @@
 ``hazard-search SUBCOMMAND [ARGS]`` runs the script's ``main(ARGS)``; every subcommand is still
 runnable as ``python -m MODULE`` (the module is listed by ``hazard-search --help``) and has its
 own ``--help``.
+
+A user error (a ``ValueError`` or ``OSError`` such as a bad ``--config`` key, an unknown policy
+spec or a missing model directory; an ``ImportError`` of an optional extra) is printed as one
+line and a hint, with exit status 2; ``--debug`` anywhere on the command line (or
+``HAZARD_SEARCH_DEBUG=1``) shows the traceback instead.  Other exceptions are bugs and keep
+their traceback.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 #: subcommand -> (module, one-line description)
@@ -56,6 +63,8 @@ def usage() -> str:
     lines += [f"  {n:<{width}}  python -m {m}" for n, (m, _) in COMMANDS.items() if n != "bench"]
     lines += [f"  {'bench NAME':<{width}}  python -m benchmarks.bench_NAME (NAME: "
               + ", ".join(BENCHES) + ")"]
+    lines += ["", "--debug (anywhere): show the traceback of a user error (bad option, "
+              "config key, policy spec, missing file) instead of one line and a hint"]
     return "\n".join(lines)
 
 
@@ -73,8 +82,65 @@ def _run(module: str, prog: str, argv: list[str]):
         sys.argv = old
 
 
+#: The exceptions that are the user's (bad input, a missing file or extra), not bugs.
+USER_ERRORS = (ValueError, OSError, ImportError)
+
+#: Optional packages -> the extra that installs them (for the hint of an ImportError).
+EXTRAS = {"stable_baselines3": "train", "torch": "train", "tensorboard": "tensorboard",
+          "ray": "rllib", "mkdocs": "docs"}
+
+
+def split_debug(argv: list[str]) -> tuple[list[str], bool]:
+    """``argv`` without ``--debug``, and whether it was there (or ``HAZARD_SEARCH_DEBUG=1``)."""
+    debug = "--debug" in argv or os.environ.get("HAZARD_SEARCH_DEBUG", "") not in ("", "0")
+    return [a for a in argv if a != "--debug"], debug
+
+
+def error_lines(err: BaseException, prog: str) -> tuple[str, str]:
+    """The one-line message of a user error and its hint."""
+    text = str(err).strip() or type(err).__name__
+    first = text.splitlines()[0]
+    if isinstance(err, ModuleNotFoundError) and err.name:
+        top = err.name.split(".")[0]
+        extra = EXTRAS.get(top)
+        if extra is not None:
+            return (f"{first} (the {extra!r} extra)",
+                    f"hint: pip install -e '.[{extra}]' (the Makefile's venv has the train "
+                    "and dev extras; RLlib lives in .venv-rllib: make venv-rllib)")
+    more = " (more lines with --debug)" if "\n" in text else ""
+    kind = "" if type(err) is ValueError else f"{type(err).__name__}: "
+    return (f"{kind}{first}{more}",
+            f"hint: `{prog} --help` lists the options; add --debug for the traceback")
+
+
+def guarded(prog: str, fn, argv: list[str], debug: bool):
+    """``fn(argv)``; a user error becomes two lines on stderr and exit status 2."""
+    try:
+        return fn(argv)
+    except USER_ERRORS as err:
+        if debug:
+            raise
+        msg, hint = error_lines(err, prog)
+        print(f"{prog}: error: {msg}", file=sys.stderr)
+        print(hint, file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def script_main(main_fn, module: str) -> int:
+    """The ``if __name__ == "__main__"`` of a script: ``main_fn(sys.argv[1:])`` with user
+    errors as one line and a hint (``--debug``: the traceback)."""
+    argv, debug = split_debug(sys.argv[1:])
+    guarded(f"python -m {module}", main_fn, argv, debug)
+    return 0
+
+
+def demo_main() -> int:
+    """The ``hazard-search-demo`` console script."""
+    return main(["demo", *sys.argv[1:]])
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv, debug = split_debug(list(sys.argv[1:] if argv is None else argv))
     if not argv or argv[0] in ("-h", "--help"):
         print(usage())
         return 0
@@ -98,9 +164,11 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             print(msg)
             return 0
-        _run(BENCHES[rest[0]], f"hazard-search bench {rest[0]}", rest[1:])
+        prog = f"hazard-search bench {rest[0]}"
+        guarded(prog, lambda a: _run(BENCHES[rest[0]], prog, a), rest[1:], debug)
         return 0
-    _run(COMMANDS[cmd][0], f"hazard-search {cmd}", rest)
+    prog = f"hazard-search {cmd}"
+    guarded(prog, lambda a: _run(COMMANDS[cmd][0], prog, a), rest, debug)
     return 0
 
 

@@ -12,6 +12,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +26,8 @@ from hazard_search_env.env.parallel import HazardSearchParallelEnv
 from hazard_search_env.env.views import RobotView
 
 __all__ = ["make_policy", "check_policy_spec", "policy_specs_help", "POLICY_SPECS", "HelpFormatter",
-           "parse_overrides", "EpisodeResult", "run_episode", "ff_clique_cut", "QUICK"]
+           "parse_overrides", "EpisodeResult", "run_episode", "ff_clique_cut", "QUICK",
+           "add_env_options", "env_config", "scenario_name"]
 
 #: The tiny config of every script's ``--quick`` run (tests and smoke runs).
 QUICK = dict(n_robots=2, width=10.0, height=10.0, root_cells=(2, 2), max_leaves=16,
@@ -59,6 +61,63 @@ def parse_overrides(items: list[str] | None, scenario: str = "paper") -> dict:
         out[key.strip()] = val
     HazardSearchConfig.from_scenario(scenario, **out)  # validate now, naming the field
     return out
+
+
+def scenario_name(text: str) -> str:
+    """An argparse ``type``: a registered scenario's name (the error names the registered ones
+    and the closest)."""
+    from hazard_search_env import scenarios
+
+    try:
+        scenarios.get(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
+def add_env_options(p: argparse.ArgumentParser, scenario_default: str | None = "paper",
+                    scenario_help: str | None = None) -> None:
+    """The options of every command that builds an env: ``--scenario NAME`` (the preset the
+    config starts from) and ``--config KEY=VALUE ...`` (overrides on top)."""
+    from hazard_search_env import scenarios
+
+    p.add_argument("--scenario", type=scenario_name, default=scenario_default, metavar="NAME",
+                   help=scenario_help or "the preset the config starts from ("
+                   + ", ".join(scenarios.names()) + "); --config overrides apply on top")
+    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="env config overrides, e.g. n_robots=6 comm_radius=8 (a field of "
+                        "HazardSearchConfig; values are JSON, a,b a pair)")
+
+
+def env_config(args: argparse.Namespace, **extra) -> HazardSearchConfig:
+    """The config of ``args.scenario`` with ``extra`` then ``args.config`` applied (the user's
+    overrides win)."""
+    overrides = {**extra, **parse_overrides(args.config, scenario=args.scenario)}
+    return HazardSearchConfig.from_scenario(args.scenario, **overrides)
+
+
+def horizon_note(spec: str, steps: int) -> str | None:
+    """A note when an episode of ``steps`` steps runs a learned policy trained on another
+    ``max_cycles``: the harness makes ``steps`` the episode's ``max_cycles``, which the
+    observation's time channels are scaled by (``t / max_cycles``).  ``ppo:`` refuses the
+    mismatch, ``rllib:`` warns; ``learned:`` does not read ``max_cycles`` (its inputs leave the
+    horizon out), so it gets no note.  Reads only the model's ``config.json``."""
+    name, _, param = spec.partition(":")
+    if name not in ("ppo", "rllib") or not param:
+        return None
+    path = Path(param) / "config.json"
+    try:
+        trained = json.loads(path.read_text()).get("max_cycles")
+    except (OSError, ValueError, AttributeError):
+        return None
+    if not isinstance(trained, int) or trained == steps:
+        return None
+    what = ("refuses to run there" if name == "ppo" else "runs there with a warning, off the "
+            "horizon it was trained on")
+    return (f"{spec} was trained with max_cycles={trained}, but these episodes are {steps} "
+            f"steps: --steps sets max_cycles, which scales the observation's time channels "
+            f"(t / max_cycles), so the policy {what}; use --steps {trained} (or leave "
+            "--steps out) to compare it on its own horizon")
 
 
 @dataclass

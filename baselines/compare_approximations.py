@@ -136,20 +136,27 @@ def angle_error(g: np.ndarray, reference: np.ndarray) -> float:
 
 def evaluate(setup: Setup, beliefs, n: int, progress: str):
     """Angle errors ``(n, 4)`` of SN, PW, FI, FF and call times ``(n, 5)`` (Full first)."""
-    from tqdm import tqdm
+    from .progress import progress as show_progress
 
     methods = ("full", *APPROXIMATIONS)
     errors = np.zeros((n, len(APPROXIMATIONS)))
     times = np.zeros((n, len(methods)))
-    for b, probs in enumerate(tqdm(beliefs, total=n, desc=progress, leave=False)):
-        grads = {}
-        for m, method in enumerate(methods):
-            t0 = time.perf_counter()
-            grads[method] = setup.gradient(method, probs)
-            times[b, m] = time.perf_counter() - t0
-        for m, method in enumerate(APPROXIMATIONS):
-            errors[b, m] = angle_error(grads[method], grads["full"])
+    with show_progress(progress, n, "beliefs", transient=True) as prog:
+        for b, probs in enumerate(beliefs):
+            _one_belief(setup, methods, probs, b, errors, times)
+            prog.advance(1)
     return errors, times
+
+
+def _one_belief(setup: Setup, methods, probs, b: int, errors, times) -> None:
+    """Row ``b`` of ``errors`` and ``times``: every method's gradient on belief ``probs``."""
+    grads = {}
+    for m, method in enumerate(methods):
+        t0 = time.perf_counter()
+        grads[method] = setup.gradient(method, probs)
+        times[b, m] = time.perf_counter() - t0
+    for m, method in enumerate(APPROXIMATIONS):
+        errors[b, m] = angle_error(grads[method], grads["full"])
 
 
 def near_uniform_beliefs(n_sets: int, n: int, rng: np.random.Generator):
@@ -308,4 +315,6 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.compare_approximations"))

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import evaluate
-from .common import HelpFormatter
+from .common import HelpFormatter, add_env_options
 
 VARIANTS = [
     ("paper", 0.6, 0.05),
@@ -49,6 +49,7 @@ def main(argv: list[str] | None = None) -> str:
     p.add_argument("--variants", default=None,
                    help="comma-separated rule:tau_o:tau_e (default: the built-in list below)")
     p.add_argument("--quick", action="store_true", help="tiny smoke run (2 variants)")
+    add_env_options(p)
     args = p.parse_args(argv)
     out = Path(args.out)
     variants = VARIANTS[::2][:2] if args.quick else VARIANTS
@@ -68,7 +69,8 @@ def main(argv: list[str] | None = None) -> str:
         sub = out / f"{rule}_{tau_o}_{tau_e}"
         cli = ["--policies", "mi_gradient", "--seeds", str(args.seeds), "--seed-offset",
                str(args.seed_offset), "--out", str(sub), "--workers", str(args.workers),
-               "--config", f"refine_rule={rule}", f"tau_o={tau_o}", f"tau_e={tau_e}"]
+               "--scenario", args.scenario, "--config", *args.config, f"refine_rule={rule}",
+               f"tau_o={tau_o}", f"tau_e={tau_e}"]
         if args.steps:
             cli += ["--steps", str(args.steps)]
         if args.quick:
@@ -79,7 +81,7 @@ def main(argv: list[str] | None = None) -> str:
 
         def stat(key, rows=rows):
             x = np.array([float(r[key]) for r in rows])
-            h = 1.96 * x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else 0.0
+            h = 1.96 * x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else float("nan")
             return evaluate.format_interval(float(x.mean()), float(h), *evaluate.BOUNDS[key])
 
         reached = sum(r["steps_to_ospa_1m"] != "" for r in rows)
@@ -97,4 +99,6 @@ def main(argv: list[str] | None = None) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.compare_refinement"))

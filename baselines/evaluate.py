@@ -17,9 +17,13 @@ pool (``--workers``, the default ``--backend process``) or as tasks on a Ray clu
   ``|E|X| - |X_true||``), ``steps_to_ospa_1m`` (first step where the robots' mean OSPA is below
   1 m; empty if never), ``n_true_targets``, ``steps``, ``wall_time_s``, ``ff_cut_share``,
   ``act_seconds`` (wall time inside the policy's ``act`` over the episode, nothing else);
-- ``results.md``: per policy the mean and 95% interval of each column;
-- ``ospa.png`` (mean OSPA over time with a 95% interval) and ``final_ospa.png`` (box plot);
-- ``curves.npz``: the mean-over-robots OSPA curve of every run.
+- ``results.md``: per policy the mean and 95% interval of each column, and a legend saying
+  what ``±`` and ``[a, b]`` mean (one run: the value alone);
+- ``ospa.png`` (mean OSPA over time with a 95% interval, for the robots' own estimates and for
+  the team belief: in the ``large`` world a robot's own map stays mostly prior, the team's
+  separates the policies) and ``final_ospa.png`` (box plot);
+- ``curves.npz``: the mean-over-robots OSPA curve of every run (``POLICY|SEED``) and the team
+  belief's (``team|POLICY|SEED``).
 
 ``--config key=value ...`` changes the env config; ``--quick`` is a tiny run for tests.
 ``hazard-search evaluate --help`` lists the policy specs, the defaults and the outputs.
@@ -37,20 +41,21 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from hazard_search_env.core.config import HazardSearchConfig
-from hazard_search_env.scenarios.presets import SCENARIOS
 
 from .common import (
     QUICK,
     HelpFormatter,
+    add_env_options,
     check_policy_spec,
+    horizon_note,
     make_policy,
     parse_overrides,
     policy_specs_help,
     run_episode,
 )
+from .progress import progress
 
 COLUMNS = ["policy", "seed", "final_ospa", "failures", "final_entropy", "cardinality_error",
            "steps_to_ospa_1m", "n_true_targets", "steps", "wall_time_s", "ff_cut_share",
@@ -80,16 +85,29 @@ def _one(args: tuple) -> tuple[dict, np.ndarray]:
         "act_seconds": round(res.act_seconds, 4),
         "team_final_ospa": float(res.team_ospa[-1]),
     }
-    return row, res.ospa.mean(axis=1)
+    return row, res.ospa.mean(axis=1), np.asarray(res.team_ospa, dtype=np.float64)
 
 
 def _ci95(x: np.ndarray) -> tuple[float, float]:
+    """Mean and half-width of its 95% interval (``nan`` for one run: no interval)."""
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return (math.nan, math.nan)
     m = float(x.mean())
-    h = 1.96 * float(x.std(ddof=1)) / math.sqrt(x.size) if x.size > 1 else 0.0
+    h = 1.96 * float(x.std(ddof=1)) / math.sqrt(x.size) if x.size > 1 else math.nan
     return m, h
+
+
+#: What the numbers of ``results.md`` mean (written under its table).
+LEGEND = ("Each cell is the mean over seeds; `± h` is the half-width of the 95% interval of "
+          "the mean (normal approximation: h = 1.96 s / sqrt(n), s the standard deviation over "
+          "the n runs), so the interval is [mean - h, mean + h]. Where that interval leaves "
+          "the quantity's possible range (OSPA in [0, 10] m, counts and entropies >= 0), the "
+          "part inside the range follows in brackets, `[a, b]`. With one run there is no "
+          "interval and only the value is shown. Steps to OSPA < 1 m: over the runs that "
+          "reached it (how many in parentheses). Decisions: mean seconds per episode inside "
+          "the policy's act. Final OSPA is each robot's own estimate, averaged over robots; "
+          "team final OSPA is an evaluation-only belief fed every robot's reading.")
 
 
 #: The possible range of each summarized column (``None``: unbounded above).
@@ -100,7 +118,10 @@ BOUNDS = {"final_ospa": (0.0, OSPA_C), "final_entropy": (0.0, None),
 def format_interval(m: float, h: float, lo: float = 0.0, hi: float | None = None,
                     digits: int = 3) -> str:
     """``m ± h``; where the interval leaves the possible range ``[lo, hi]``, the clipped
-    interval follows in brackets (e.g. ``6.027 ± 7.786 [0.000, 10.000]``)."""
+    interval follows in brackets (e.g. ``6.027 ± 7.786 [0.000, 10.000]``).  ``h`` ``nan``
+    (one run): ``m`` alone."""
+    if math.isnan(h):
+        return f"{m:.{digits}f}"
     text = f"{m:.{digits}f} ± {h:.{digits}f}"
     a, b = m - h, m + h
     if a < lo or (hi is not None and b > hi):
@@ -125,7 +146,10 @@ def summarize(rows: list[dict], policies: list[str]) -> str:
         hit = np.array([float(r["steps_to_ospa_1m"]) for r in rs if r["steps_to_ospa_1m"] != ""])
         m, h = _ci95(hit)
         n_runs = len(rs)
-        cells.append(f"{m:.1f} ± {h:.1f} ({hit.size}/{n_runs})" if hit.size else f"- (0/{n_runs})")
+        if hit.size:
+            cells.append(f"{format_interval(m, h, digits=1)} ({hit.size}/{n_runs})")
+        else:
+            cells.append(f"- (0/{n_runs})")
         act = [float(r["act_seconds"]) for r in rs if r.get("act_seconds", "") != ""]
         cells.append(f"{np.mean(act):.3g}" if act else "-")  # rows of older results lack it
         team = [float(r["team_final_ospa"]) for r in rs if r.get("team_final_ospa", "") != ""]
@@ -147,26 +171,34 @@ def ospa_band(curves: list[np.ndarray], cutoff: float = OSPA_C
 
 
 def plot(curves: dict[str, list[np.ndarray]], rows: list[dict], policies: list[str],
-         out: Path, cutoff: float = OSPA_C) -> None:
+         out: Path, cutoff: float = OSPA_C,
+         team_curves: dict[str, list[np.ndarray]] | None = None) -> None:
     """``ospa.png`` (mean OSPA over time with its 95% band, clipped to the possible range
-    ``[0, c]``) and ``final_ospa.png`` (box plot per policy)."""
+    ``[0, c]``: each robot's own estimate averaged over robots, and beside it the team
+    belief's when ``team_curves`` are given) and ``final_ospa.png`` (box plot per policy)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=110)
-    for p in policies:
-        m, lo, hi = ospa_band(curves[p], cutoff)
-        n = m.size
-        ax.plot(np.arange(n), m, label=p)
-        ax.fill_between(np.arange(n), lo, hi, alpha=0.2)
-    ax.set_xlabel("step")
-    ax.set_ylabel("OSPA (m), mean over robots")
-    ax.set_ylim(0.0, cutoff * 1.02)
-    ax.set_title(f"OSPA over time: mean over seeds, 95% band (OSPA lies in [0, {cutoff:g}] m)",
+    panels = [("each robot's own estimate, mean over robots", curves)]
+    if team_curves:
+        panels.append(("the team belief (every robot's reading)", team_curves))
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4), dpi=110,
+                             sharey=True, squeeze=False)
+    for ax, (what, cs) in zip(axes[0], panels, strict=True):
+        for p in policies:
+            m, lo, hi = ospa_band(cs[p], cutoff)
+            n = m.size
+            ax.plot(np.arange(n), m, label=p)
+            ax.fill_between(np.arange(n), lo, hi, alpha=0.2)
+        ax.set_xlabel("step")
+        ax.set_ylabel("OSPA (m)")
+        ax.set_ylim(0.0, cutoff * 1.02)
+        ax.set_title(f"OSPA of {what}", fontsize=9)
+        ax.legend(title="policy", fontsize=8)
+    fig.suptitle(f"OSPA over time: mean over seeds, 95% band (OSPA lies in [0, {cutoff:g}] m)",
                  fontsize=9)
-    ax.legend(title="policy", fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "ospa.png")
     plt.close(fig)
@@ -185,10 +217,12 @@ def plot(curves: dict[str, list[np.ndarray]], rows: list[dict], policies: list[s
 OUTPUTS = """outputs (in --out):
   results.csv     one row per policy and seed, plain numbers; columns:
                   {columns}
-  results.md      mean and 95% interval per policy
-  ospa.png        mean OSPA over time per policy with its 95% band
+  results.md      mean and 95% interval per policy, and what they mean
+  ospa.png        mean OSPA over time per policy with its 95% band: the robots' own
+                  estimates (mean over robots) and the team belief's
   final_ospa.png  box plot of the final OSPA per policy
-  curves.npz      the mean-over-robots OSPA curve of every run"""
+  curves.npz      the mean-over-robots OSPA curve of every run ("POLICY|SEED") and the
+                  team belief's ("team|POLICY|SEED")"""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,11 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None,
                    help="Ray cluster address for --backend ray (e.g. 'auto' or HEAD:6379); "
                         "default: a local Ray for this run")
-    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="env config overrides, e.g. n_robots=6 comm_radius=8")
     p.add_argument("--quick", action="store_true", help="tiny world, 2 seeds, 15 steps")
-    p.add_argument("--scenario", default="paper", choices=sorted(SCENARIOS),
-                   help="the preset the config starts from (--config overrides apply on top)")
+    add_env_options(p)
     return p
 
 
@@ -282,18 +313,22 @@ def main(argv: list[str] | None = None) -> list[dict]:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
     for p in policies:  # fail early on a bad spec (models are loaded by the workers only)
         check_policy_spec(p)
+        note = horizon_note(p, config.max_cycles if args.steps is None else args.steps)
+        if note and p.startswith("ppo:"):  # refused at act time: say why before starting
+            raise ValueError(note)
+        if note:
+            console.print(f"note: {note}", markup=False, highlight=False, soft_wrap=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
     jobs = [(config.to_dict(), p, s, args.steps) for p in policies for s in seeds]
     rows: list[dict] = []
     curves: dict[str, list[np.ndarray]] = {p: [] for p in policies}
-    with Progress(TextColumn("[bold]evaluate"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console) as prog:
-        task = prog.add_task("episodes", total=len(jobs))
+    team_curves: dict[str, list[np.ndarray]] = {p: [] for p in policies}
+    with progress("evaluate", len(jobs), "episodes", console) as prog:
 
         def advance():
-            prog.advance(task)
+            prog.advance(1)
 
         if args.backend == "ray":
             results = _run_ray(jobs, args.address, args.workers, advance)
@@ -301,9 +336,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
             results = _run_process(jobs, args.workers, advance)
     for p in policies:
         for s in seeds:
-            row, curve = results[(p, s)]
+            row, curve, team_curve = results[(p, s)]
             rows.append(row)
             curves[p].append(curve)
+            team_curves[p].append(team_curve)
     with open(out / "results.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
@@ -312,15 +348,20 @@ def main(argv: list[str] | None = None) -> list[dict]:
     steps = args.steps or config.max_cycles
     header = (f"Seeds {seeds[0]}..{seeds[-1]}, {steps} steps, config overrides: "
               f"{overrides or 'none'}\n\n")
-    (out / "results.md").write_text(header + table + "\n")
+    (out / "results.md").write_text(header + table + "\n\n" + textwrap.fill(LEGEND, 100)
+                                    + "\n")
     np.savez(out / "curves.npz", **{f"{p}|{s}": results[(p, s)][1] for p in policies
-                                   for s in seeds})
-    plot(curves, rows, policies, out)
-    console.print(header + table)
-    console.print("wrote " + ", ".join(str(out / f) for f in (
+                                   for s in seeds},
+             **{f"team|{p}|{s}": results[(p, s)][2] for p in policies for s in seeds})
+    plot(curves, rows, policies, out, team_curves=team_curves)
+    print(header + table)  # plain print: a markdown row must never wrap (under a pipe rich
+    # would wrap it at 80 columns)
+    print("wrote " + ", ".join(str(out / f) for f in (
         "results.csv", "results.md", "ospa.png", "final_ospa.png", "curves.npz")))
     return rows
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.evaluate"))

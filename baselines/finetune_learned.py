@@ -27,9 +27,10 @@ from pathlib import Path
 import torch
 
 from agents.learned import LearnedPolicy
+from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
-from .common import HelpFormatter, parse_overrides
+from .common import HelpFormatter, add_env_options, parse_overrides
 
 __all__ = ["main", "build_parser"]
 
@@ -57,7 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=200)
     p.add_argument("--log-std-init", type=float, default=-1.2,
                    help="initial log std of the Gaussian (small: stay near the clone)")
-    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE")
+    add_env_options(p, scenario_default=None,
+                    scenario_help="the preset the env config starts from (default: the "
+                                  "model's training config); --config overrides apply on top")
     return p
 
 
@@ -79,7 +82,10 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
     torch.set_num_threads(1)
     init = LearnedPolicy.load(args.init)
     config = init.config
-    if args.config:
+    if args.scenario is not None:
+        config = HazardSearchConfig.from_scenario(
+            args.scenario, **parse_overrides(args.config, scenario=args.scenario))
+    elif args.config:
         config = config.replace(**parse_overrides(args.config))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -112,4 +118,6 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.finetune_learned"))

@@ -39,16 +39,15 @@ from pathlib import Path
 import numpy as np
 import torch
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from agents.learned import LearnedPolicy
 from agents.mi_gradient import MIGradientPolicy
 from hazard_search_env.core.config import HazardSearchConfig
-from hazard_search_env.scenarios.presets import SCENARIOS
 
 from .behaviour_cloning import TrainSettings, split_by_seed, train
-from .common import QUICK, HelpFormatter, parse_overrides, run_episode
+from .common import QUICK, HelpFormatter, add_env_options, parse_overrides, run_episode
 from .imitation_data import concat, load_dataset, rollout_job, save_dataset
+from .progress import progress
 
 __all__ = ["main", "build_parser", "collect", "evaluate_learner"]
 
@@ -91,18 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="processes for the rollouts")
     p.add_argument("--data", nargs="*", default=[],
                    help="existing .npz datasets to start from instead of new expert episodes")
-    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="env config overrides")
-    p.add_argument("--scenario", default="paper", choices=sorted(SCENARIOS))
+    add_env_options(p)
     p.add_argument("--quick", action="store_true",
                    help="tiny world, 2 + 1 episodes of 15 steps, 2 epochs (tests)")
     return p
-
-
-def _progress(console: Console) -> Progress:
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TimeElapsedColumn(), console=console, transient=False,
-                    disable=not console.is_terminal)
 
 
 def _log_episode(console: Console, summary: dict) -> None:
@@ -110,7 +101,7 @@ def _log_episode(console: Console, summary: dict) -> None:
     if not console.is_terminal:
         console.print(f"  seed {summary['seed']}: {summary['labels']} labels, final OSPA "
                       f"{summary['final_ospa']:.2f} m, {summary['failures']} failures, learner "
-                      f"share {summary['learner_share']:.2f}")
+                      f"share {summary['learner_share']:.2f}", markup=False, highlight=False)
 
 
 def collect(config: HazardSearchConfig, seeds: list[int], learner_dir: str | None, beta: float,
@@ -119,19 +110,18 @@ def collect(config: HazardSearchConfig, seeds: list[int], learner_dir: str | Non
     in seed order."""
     jobs = [(config.to_dict(), int(s), learner_dir, float(beta), round_) for s in seeds]
     results: list = [None] * len(jobs)
-    with _progress(console) as prog:
-        task = prog.add_task(f"round {round_}: {len(jobs)} episodes", total=len(jobs))
+    with progress(f"round {round_}", len(jobs), "episodes", console) as prog:
         if workers <= 1:
             for i, job in enumerate(jobs):
                 results[i] = rollout_job(job)
-                prog.advance(task)
+                prog.advance(1)
                 _log_episode(console, results[i][1])
         else:
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 futures = {pool.submit(rollout_job, job): i for i, job in enumerate(jobs)}
                 for fut in futures:
                     results[futures[fut]] = fut.result()
-                    prog.advance(task)
+                    prog.advance(1)
                     _log_episode(console, results[futures[fut]][1])
     return concat([r[0] for r in results]), [r[1] for r in results]
 
@@ -308,4 +298,6 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.imitate"))

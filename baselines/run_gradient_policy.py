@@ -21,14 +21,13 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from agents.mi_gradient import MIGradientPolicy
-from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.env.rendering import fig6, figure_to_rgb, render_frame
 
-from .common import HelpFormatter, parse_overrides, run_episode
+from .common import HelpFormatter, add_env_options, env_config, run_episode
+from .progress import progress
 
 
 def summary_table(summary: dict, title: str) -> Table:
@@ -76,15 +75,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output directory")
     p.add_argument("--gif-every", type=int, default=2, help="GIF frame every N steps")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
-    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="config overrides, e.g. n_robots=6 refine_rule=conserving")
+    add_env_options(p)
     return p
 
 
 def main(argv: list[str] | None = None) -> dict:
     args = build_parser().parse_args(argv)
     console = Console()
-    config = HazardSearchConfig().replace(**parse_overrides(args.config))
+    config = env_config(args)
     steps = args.steps or config.max_cycles
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -92,15 +90,12 @@ def main(argv: list[str] | None = None) -> dict:
     frames: list[np.ndarray] = []
     fig_holder: dict = {}
 
-    with Progress(TextColumn("[bold]MI-gradient trial"), BarColumn(),
-                  TextColumn("{task.completed}/{task.total} steps"), TextColumn("{task.fields[s]}"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=console) as prog:
-        task = prog.add_task("run", total=steps, s="")
+    with progress("MI-gradient trial", steps, "steps", console) as prog:
 
         def on_step(env, t, infos):
             i0 = infos["robot_0"]
-            prog.update(task, advance=1,
-                        s=f"OSPA {i0['ospa']:.2f} m  H {i0['entropy']:.2f}  cells {i0['n_cells']}")
+            prog.advance(1, f"OSPA {i0['ospa']:.2f} m  H {i0['entropy']:.2f}  "
+                            f"cells {i0['n_cells']}")
             if not args.no_gif and (t % args.gif_every == 0 or not env.agents):
                 fig_holder["fig"] = render_frame(env.world, env.estimators[0],
                                                  env.entropy_history[0], env.cells_history[0],
@@ -142,4 +137,6 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.run_gradient_policy"))

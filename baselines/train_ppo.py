@@ -61,7 +61,8 @@ from agents.ppo import (
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
-from .common import parse_overrides, run_episode
+from .common import parse_overrides, run_episode, scenario_name
+from .progress import progress
 
 #: Training worlds are drawn from seeds ``seed + TRAIN_SEED_OFFSET + k`` so that they never
 #: coincide with the evaluation harness's seeds ``0..N-1``.
@@ -78,6 +79,9 @@ class Args:
     """seed of PPO, torch, numpy and the training envs"""
     out: str = "out/ppo"
     """output directory for the model, its statistics, config, curves and checkpoints"""
+    scenario: str = "paper"
+    """the preset the env config starts from (paper, large, or a registered scenario); --config
+    overrides apply on top"""
     config: list[str] = field(default_factory=list)
     """env config overrides KEY=VALUE (as in baselines.evaluate); the periodic evaluation and
     the saved config use them too"""
@@ -137,7 +141,7 @@ class Args:
     tensorboard: bool = False
     """also log to TensorBoard under OUT/tb (needs the tensorboard package)"""
     progress_bar: bool = True
-    """show SB3's progress bar (tqdm + rich)"""
+    """show progress (a rich bar in a terminal, plain lines under a pipe or in a log)"""
     verbose: int = 0
     """SB3 verbosity (0: quiet, 1: rollout/train tables)"""
 
@@ -177,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
             metavar = "N" if kind is int else "KEY=VALUE"
             p.add_argument(flag, nargs="*", type=kind, default=default, metavar=metavar,
                            help=help_)
+        elif f.name == "scenario":
+            p.add_argument(flag, type=scenario_name, default=default, metavar="NAME", help=help_)
         else:
             p.add_argument(flag, type=type(default), default=default, help=help_)
     return p
@@ -193,10 +199,10 @@ def make_configs(args: Args) -> tuple[HazardSearchConfig, HazardSearchConfig]:
     (with ``shared_belief`` if asked, OSPA only at the episode's last step)."""
     from .common import QUICK
 
-    overrides = parse_overrides(args.config)
+    overrides = parse_overrides(args.config, scenario=args.scenario)
     if args.quick:
         overrides = {**QUICK, "max_cycles": 25, **overrides}
-    eval_config = HazardSearchConfig().replace(**overrides)
+    eval_config = HazardSearchConfig.from_scenario(args.scenario, **overrides)
     train_config = eval_config.replace(metrics_every=eval_config.max_cycles)
     if args.train_shared_belief:
         train_config = train_config.replace(shared_belief=True)
@@ -324,6 +330,34 @@ def plot_learning_curve(rows: list[dict], evals: list[dict], path: Path, title: 
     plt.close(fig)
 
 
+class ProgressCallback(BaseCallback):
+    """The agent-steps done, through :func:`baselines.progress.progress` (instead of SB3's
+    tqdm bar): a rich bar in a terminal, plain lines elsewhere."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = int(total)
+        self._ctx = None
+        self._tracker = None
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        self._ctx = progress("PPO", self.total, "agent-steps")
+        self._tracker = self._ctx.__enter__()
+        self._last = self.model.num_timesteps
+
+    def _on_step(self) -> bool:
+        done = self.model.num_timesteps
+        self._tracker.advance(done - self._last)
+        self._last = done
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._ctx is not None:
+            self._ctx.__exit__(None, None, None)
+            self._ctx = None
+
+
 # ---- training -----------------------------------------------------------------------------------
 def train(args: Args) -> PPO:
     out = Path(args.out)
@@ -375,13 +409,15 @@ def train(args: Args) -> PPO:
 
     curve = CurveCallback(args, eval_config, train_config, out)
     callbacks = [curve]
+    if args.progress_bar:
+        callbacks.append(ProgressCallback(args.total_timesteps))
     if args.checkpoint_freq > 0:
         callbacks.append(CheckpointCallback(
             save_freq=max(args.checkpoint_freq // venv.num_envs, 1),
             save_path=str(out / "checkpoints"), name_prefix="ppo", save_vecnormalize=True))
     t0 = time.perf_counter()
     model.learn(total_timesteps=args.total_timesteps, callback=CallbackList(callbacks),
-                progress_bar=args.progress_bar)
+                progress_bar=False)  # ProgressCallback: the scripts' one progress display
     wall = time.perf_counter() - t0
     if args.eval_freq > 0 and (not curve.evals or curve.evals[-1]["timesteps"]
                                != model.num_timesteps):
@@ -420,4 +456,6 @@ def main(argv: list[str] | None = None) -> PPO:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.train_ppo"))

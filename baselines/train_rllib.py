@@ -32,7 +32,7 @@ from pathlib import Path
 
 from hazard_search_env.core.config import HazardSearchConfig
 
-from .common import QUICK, HelpFormatter, parse_overrides
+from .common import QUICK, HelpFormatter, add_env_options, parse_overrides
 from .ray_cluster import init_ray
 
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -47,8 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=int, default=20, help="training iterations")
     p.add_argument("--seed", type=int, default=0, help="RLlib's seed (modules, env runners)")
     p.add_argument("--out", default="out/rllib", help="output directory")
-    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="env config overrides, as in evaluate")
+    add_env_options(p)
     p.add_argument("--quick", action="store_true",
                    help="the evaluation harness's tiny --quick world, 25-step episodes, small "
                         "batches (for tests)")
@@ -74,10 +73,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def env_config(args) -> HazardSearchConfig:
-    overrides = parse_overrides(args.config)
+    scenario = getattr(args, "scenario", "paper")
+    overrides = parse_overrides(args.config, scenario=scenario)
     if args.quick:
         overrides = {**QUICK, "max_cycles": 25, **overrides}
-    config = HazardSearchConfig().replace(**overrides)
+    config = HazardSearchConfig.from_scenario(scenario, **overrides)
     return config.replace(metrics_every=config.max_cycles)  # OSPA at the last step only
 
 
@@ -181,4 +181,6 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.train_rllib"))

@@ -43,7 +43,7 @@ from hazard_search_env.core.metrics import ospa_and_gospa
 from hazard_search_env.env.observation import GLOBAL_SHAPE, PixelGrid
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
-from .common import check_policy_spec, make_policy
+from .common import add_env_options, check_policy_spec, env_config, make_policy
 
 RESERVED = range(9000, 10000)
 
@@ -178,16 +178,16 @@ def main(argv=None) -> str:
     p.add_argument("--seed-offset", type=int, default=0)
     p.add_argument("--steps", type=int, default=None, help="episode length (max_cycles)")
     p.add_argument("--out", default="out/validate_factored")
+    add_env_options(p)
     args = p.parse_args(argv)
     check_policy_spec(args.policy)
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
     if any(s in RESERVED for s in seeds):
         raise ValueError("seeds 9000-9999 are reserved for acceptance runs")
-    config = HazardSearchConfig()
-    if args.steps is not None:
-        config = config.replace(max_cycles=args.steps)
+    extra = {} if args.steps is None else {"max_cycles": args.steps}
+    config = env_config(args, **extra)
     rows = [compare_episode(config, args.policy, s) for s in seeds]
-    text = (f"Factored vs exact belief on the same readings: paper scenario, policy "
+    text = (f"Factored vs exact belief on the same readings: {args.scenario} scenario, policy "
             f"{args.policy}, seeds {seeds[0]}..{seeds[-1]}, {config.max_cycles} steps\n\n"
             + table(rows))
     out = Path(args.out)
@@ -198,4 +198,6 @@ def main(argv=None) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import script_main
+
+    raise SystemExit(script_main(main, "baselines.validate_factored"))

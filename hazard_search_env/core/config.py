@@ -410,19 +410,28 @@ class HazardSearchConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> HazardSearchConfig:
         """Build a config from ``to_dict`` output; unknown keys raise ``ValueError``."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - names
-        if unknown:
-            raise ValueError(f"unknown config keys: {sorted(unknown)}; allowed: {sorted(names)}")
+        _check_keys(data, {f.name for f in dataclasses.fields(cls)})
         return cls(**data)
 
     def replace(self, **changes: Any) -> HazardSearchConfig:
         """A copy with ``changes`` applied (validated; unknown keys raise)."""
-        names = {f.name for f in dataclasses.fields(self)}
-        unknown = set(changes) - names
-        if unknown:
-            raise ValueError(f"unknown config keys: {sorted(unknown)}; allowed: {sorted(names)}")
+        _check_keys(changes, {f.name for f in dataclasses.fields(self)})
         return dataclasses.replace(self, **changes)
+
+
+def _check_keys(data, names: set[str]) -> None:
+    """``ValueError`` on keys that are no field: each with its closest field, if any."""
+    import difflib
+
+    unknown = sorted(set(data) - names, key=str)
+    if unknown:
+        hints, all_close = [], True
+        for key in unknown:
+            close = difflib.get_close_matches(str(key), sorted(names), n=1)
+            hints.append(f"{key!r} (did you mean {close[0]!r}?)" if close else repr(key))
+            all_close = all_close and bool(close)
+        rest = "" if all_close else f"; allowed: {sorted(names)}"
+        raise ValueError(f"unknown config keys: {', '.join(hints)}{rest}")
 
 
 def _short(value) -> str:

@@ -8,7 +8,9 @@ gets ``sum_j phi(j in X) |leaf_j ∩ pixel| / |leaf_j|``.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -26,8 +28,6 @@ __all__ = [
     "GLOBAL_SHAPE", "Channel", "ObservationLayout", "PixelGrid", "Spreader", "spread_over_pixels",
     "pixel_bounds",
 ]
-
-
 
 
 @dataclass(frozen=True)
@@ -48,8 +48,13 @@ class Channel:
         return slice(self.offset, self.offset + self.size)
 
 
-class ObservationLayout:
+class ObservationLayout(Mapping):
     """The documented layout of every agent's flat float32 observation.
+
+    A read-only mapping from channel name to :class:`Channel`, in the order of the flat vector
+    (``layout["ego_targets"].slice``, ``list(layout)``, ``layout.items()``, ``"state" in
+    layout``); ``layout.channels`` is the same mapping as a read-only view.  Two layouts are
+    equal when their resolution and channels are.
 
     Channels, in order (``P = ceil(2 R / 1 m)`` egocentric pixels per side over ``+-R``, ``R`` the
     sensor radius; ``G`` = :data:`GLOBAL_SHAPE` = 8 x 8 coarse global pixels over the world,
@@ -86,16 +91,37 @@ class ObservationLayout:
             ("global_hazards", self.global_shape, "expected hazards per coarse cell"),
             ("state", (4,), "x/W, y/H, t/max_cycles, age/max_cycles"),
         ]
-        self.channels: dict[str, Channel] = {}
+        channels: dict[str, Channel] = {}
         off = 0
         for name, shape, desc in specs:
             ch = Channel(name, off, tuple(shape), desc)
-            self.channels[name] = ch
+            channels[name] = ch
             off += ch.size
+        self._channels = channels
         self.size = off
 
+    @property
+    def channels(self) -> Mapping[str, Channel]:
+        """The channels by name, in order (a read-only view)."""
+        return MappingProxyType(self._channels)
+
     def __getitem__(self, name: str) -> Channel:
-        return self.channels[name]
+        return self._channels[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._channels)
+
+    def __len__(self) -> int:
+        return len(self._channels)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ObservationLayout):
+            return NotImplemented
+        return (self.resolution, self.size, tuple(self._channels.values())) == (
+            other.resolution, other.size, tuple(other._channels.values()))
+
+    def __hash__(self) -> int:
+        return hash((self.resolution, self.size, tuple(self._channels.values())))
 
     def __repr__(self) -> str:
         """The channels, one per line: name, slice of the flat vector, shape, content."""

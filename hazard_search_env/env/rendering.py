@@ -22,6 +22,9 @@ __all__ = ["draw_cells", "draw_scene", "render_frame", "figure_to_rgb", "fig6", 
 TARGET_COLOR = "#f28e2b"
 HAZARD_COLOR = "#d62728"
 ROBOT_COLOR = "#2ca02c"
+#: One font size for every label, tick and legend of a panel (titles: ``TITLE_SIZE``).
+FONT_SIZE = 7
+TITLE_SIZE = 9
 
 
 def draw_cells(ax, bounds: np.ndarray, values: np.ndarray, cmap: str = "Greys",
@@ -71,7 +74,7 @@ def _plot_truth(ax, world, estimator=None, *, targets=True, hazards=True, failur
                     label=f"robot failure ({len(fp)})")
 
 
-def _legend(ax, fontsize: float = 6.0, loc: str = "upper right") -> None:
+def _legend(ax, fontsize: float = FONT_SIZE, loc: str = "upper right") -> None:
     handles, labels = ax.get_legend_handles_labels()
     if handles:
         ax.legend(handles, labels, fontsize=fontsize, loc=loc, framealpha=0.8,
@@ -123,11 +126,11 @@ def draw_scene(ax, world, estimator, *, show_footprints: bool = True,
     ax.set_xlim(0, cfg.width)
     ax.set_ylim(0, cfg.height)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)", fontsize=7)
-    ax.set_ylabel("y (m)", fontsize=7)
-    ax.tick_params(labelsize=7)
+    ax.set_xlabel("x (m)", fontsize=FONT_SIZE)
+    ax.set_ylabel("y (m)", fontsize=FONT_SIZE)
+    ax.tick_params(labelsize=FONT_SIZE)
     if title:
-        ax.set_title(title, fontsize=9)
+        ax.set_title(title, fontsize=TITLE_SIZE)
     if legend:
         _legend(ax)
     return pc
@@ -135,23 +138,46 @@ def draw_scene(ax, world, estimator, *, show_footprints: bool = True,
 
 def _colorbar(fig, mappable, ax, label: str) -> None:
     cb = fig.colorbar(mappable, ax=ax, fraction=0.046, pad=0.03)
-    cb.set_label(label, fontsize=7)
-    cb.ax.tick_params(labelsize=6)
+    cb.set_label(label, fontsize=FONT_SIZE)
+    cb.ax.tick_params(labelsize=FONT_SIZE)
 
 
 def _entropy_panel(ax, entropy: Sequence[float], n_cells: Sequence[int] | None) -> None:
-    (h,) = ax.plot(np.arange(len(entropy)), entropy, "k-", lw=1.0,
+    """Entropy (solid) and number of cells (dashed, right axis) over the steps so far.
+
+    Both y-axes start from the data's own range with headroom above it for the legend (which
+    then never covers a curve); the x-axis spans at least one step, so at step 0 (one value)
+    the panel shows that value as a dot on a real scale; step and cell ticks are integers."""
+    from matplotlib.ticker import MaxNLocator
+
+    entropy = np.asarray(entropy, dtype=float)
+    steps = np.arange(len(entropy))
+    marker = "o" if len(entropy) < 2 else None
+    (h,) = ax.plot(steps, entropy, "k-", lw=1.0, marker=marker, ms=3, clip_on=marker is None,
                    label="target entropy (nats)")
     handles = [h]
-    ax.set_xlabel("step")
-    ax.set_ylabel("entropy (nats)")
+    ax.set_xlabel("step", fontsize=FONT_SIZE)
+    ax.set_ylabel("entropy (nats)", fontsize=FONT_SIZE)
+    ax.tick_params(labelsize=FONT_SIZE)
+    ax.set_xlim(0, max(len(entropy) - 1, 1))
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    top = float(np.nanmax(entropy)) if entropy.size and np.isfinite(entropy).any() else 0.0
+    ax.set_ylim(0.0, max(top, 1.0) * 1.3)  # entropy >= 0; the top 23% holds the legend
     if n_cells is not None and len(n_cells):
+        cells = np.asarray(n_cells, dtype=float)
         ax2 = ax.twinx()
-        (c,) = ax2.plot(np.arange(len(n_cells)), n_cells, "k--", lw=1.0,
+        (c,) = ax2.plot(np.arange(len(cells)), cells, "k--", lw=1.0,
+                        marker="s" if len(cells) < 2 else None, ms=3, clip_on=len(cells) > 1,
                         label="number of cells $m_T$")
-        ax2.set_ylabel("number of cells $m_T$")
+        ax2.set_ylabel("number of cells $m_T$", fontsize=FONT_SIZE)
+        ax2.tick_params(labelsize=FONT_SIZE)
+        lo, hi = float(cells.min()), float(cells.max())
+        span = max(hi - lo, 4.0)
+        ax2.set_ylim(max(lo - 0.1 * span, 0.0), hi + 0.45 * span)
+        ax2.yaxis.set_major_locator(MaxNLocator(integer=True))
         handles.append(c)
-    ax.legend(handles=handles, fontsize=7, loc="upper right", framealpha=0.8)
+    ax.legend(handles=handles, fontsize=FONT_SIZE, loc="upper right", framealpha=0.9,
+              handlelength=1.6, borderpad=0.3, labelspacing=0.25)
 
 
 def render_frame(world, estimator, entropy: Sequence[float], n_cells: Sequence[int] | None = None,
@@ -167,7 +193,7 @@ def render_frame(world, estimator, entropy: Sequence[float], n_cells: Sequence[i
     pc = draw_scene(ax0, world, estimator, title=title, legend=False)
     _colorbar(fig, pc, ax0, "target occupancy $\\varphi(j \\in X)$")
     _entropy_panel(ax1, entropy, n_cells)
-    _figure_legend(fig, [ax0], ncol=5, fontsize=7, y=0.0)
+    _figure_legend(fig, [ax0], ncol=5, fontsize=FONT_SIZE, y=0.0)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
     return fig
 
@@ -200,23 +226,23 @@ def fig6(world, estimator, entropy: Sequence[float], n_cells: Sequence[int], pat
     draw_scene(axes[0], world, estimator, show_footprints=False, show_hazard_belief=False,
                title="(a) paths, targets, hazards", legend=False)
     pc_t = draw_cells(axes[1], estimator.target_bounds, estimator.target_occupancy())
-    axes[1].set_title("(b) target occupancy $\\varphi(j \\in X)$", fontsize=9)
+    axes[1].set_title("(b) target occupancy $\\varphi(j \\in X)$", fontsize=TITLE_SIZE)
     _plot_truth(axes[1], world, estimator, hazards=False, failures=False, ms=5)
     _colorbar(fig, pc_t, axes[1], "probability the cell holds a target")
     _entropy_panel(axes[2], entropy, n_cells)
-    axes[2].set_title("(c) entropy and cells", fontsize=9)
+    axes[2].set_title("(c) entropy and cells", fontsize=TITLE_SIZE)
     pc_h = draw_cells(axes[3], estimator.hazard_bounds, estimator.hazard_occupancy())
-    axes[3].set_title("(d) hazard occupancy $\\psi(j \\in H)$", fontsize=9)
+    axes[3].set_title("(d) hazard occupancy $\\psi(j \\in H)$", fontsize=TITLE_SIZE)
     _plot_truth(axes[3], world, None, targets=False, ms=5)
     _colorbar(fig, pc_h, axes[3], "probability the cell holds a hazard")
     for ax in (axes[1], axes[3]):
         ax.set_xlim(0, cfg.width)
         ax.set_ylim(0, cfg.height)
         ax.set_aspect("equal")
-        ax.set_xlabel("x (m)", fontsize=7)
-        ax.tick_params(labelsize=7)
-    _figure_legend(fig, [axes[0], axes[1], axes[3]], ncol=8, fontsize=7, y=0.065)
-    fig.text(0.01, 0.01, FIG6_CAPTION, fontsize=7, wrap=True, va="bottom", ha="left")
+        ax.set_xlabel("x (m)", fontsize=FONT_SIZE)
+        ax.tick_params(labelsize=FONT_SIZE)
+    _figure_legend(fig, [axes[0], axes[1], axes[3]], ncol=8, fontsize=FONT_SIZE, y=0.065)
+    fig.text(0.01, 0.01, FIG6_CAPTION, fontsize=FONT_SIZE, wrap=True, va="bottom", ha="left")
     fig.tight_layout(rect=(0, 0.13, 1, 1))
     if path is not None:
         fig.savefig(path)
