@@ -1,4 +1,5 @@
 # Quickstart: `make demo` runs the reference controller on the paper's scenario, `make test` runs the tests.
+# While working: `make test-main` (the main suite only, no second venv), `make docs` (the site).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -14,7 +15,7 @@ export MPLBACKEND := Agg
 # Ray reports usage over the network by default; never here.
 export RAY_USAGE_STATS_ENABLED := 0
 
-.PHONY: demo test test-main test-rllib lint bench clean venv venv-rllib constraints
+.PHONY: demo test test-main test-rllib docs docs-serve lint bench clean venv venv-rllib constraints
 
 venv: $(STAMP)
 
@@ -24,7 +25,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet --upgrade pip
 	# An unpinned torch pulls a multi-GB CUDA build here: install the CPU build first.
 	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -c constraints.txt -e ".[train,dev]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[train,dev,docs]"
 	touch $(STAMP)
 
 venv-rllib: $(RLLIB_STAMP)
@@ -39,11 +40,21 @@ $(RLLIB_STAMP): pyproject.toml constraints-rllib.txt
 demo: $(STAMP)
 	$(PY) -m baselines.run_gradient_policy --out out
 
-# The main suite, then the RLlib smoke test in its own venv.
-test: test-main test-rllib
+# The main suite, the documentation site (warnings are errors), then the RLlib smoke test in its
+# own venv.
+test: test-main docs test-rllib
 
+# The quick loop: the main suite only (the slow soak tests are skipped; pytest -m slow runs them).
 test-main: $(STAMP)
 	$(PY) -m pytest -q
+
+# The documentation site from docs/ and the docstrings (mkdocs-material + mkdocstrings; the docs
+# extra) into site/; --strict turns every warning (a broken link, a missing page) into an error.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
+
+docs-serve: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs serve
 
 # Two training iterations on a local Ray, restore, evaluation episodes (also on Ray); and the env
 # and client tests under RLlib's gymnasium 1.2.2 (the main venv has a newer one).
@@ -64,7 +75,7 @@ constraints:
 	rm -rf .venv-refresh .venv-refresh-rllib
 	$(PYTHON) -m venv .venv-refresh
 	.venv-refresh/bin/python -m pip install --quiet torch==2.13.0
-	.venv-refresh/bin/python -m pip install --quiet -e ".[train,dev]"
+	.venv-refresh/bin/python -m pip install --quiet -e ".[train,dev,docs]"
 	{ sed -n '/^#/p' constraints.txt; .venv-refresh/bin/python -m pip freeze --exclude-editable \
 	  | sed -E 's/^torch==2\.13\.0\+cpu$$/torch==2.13.0/'; } > constraints.txt.new
 	mv constraints.txt.new constraints.txt
@@ -78,4 +89,4 @@ constraints:
 	rm -rf .venv-refresh .venv-refresh-rllib
 
 clean:
-	rm -rf $(VENV) $(RLLIB_VENV) out .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(RLLIB_VENV) out site .pytest_cache .ruff_cache

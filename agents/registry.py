@@ -9,7 +9,7 @@ kind is one :func:`register_policy` call (or one entry of :data:`POLICY_KINDS`):
 
 Builders of the learned kinds import their modules (torch, SB3, Ray) only when called, so
 building a heuristic imports no deep-learning library.  Which inputs are data and which run
-code: the README's "Security" section (``rllib:`` checkpoints and ``package.module:ClassName``
+code: ``docs/security.md`` (``rllib:`` checkpoints and ``package.module:ClassName``
 must be trusted; ``ppo:`` and ``learned:`` directories are data, checked file by file).
 """
 
