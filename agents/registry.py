@@ -9,13 +9,14 @@ kind is one :func:`register_policy` call (or one entry of :data:`POLICY_KINDS`):
 
 Builders of the learned kinds import their modules (torch, SB3, Ray) only when called, so
 building a heuristic imports no deep-learning library.  Which inputs are data and which run
-code: the README's "Security" section (``rllib:`` checkpoints and ``package.module:ClassName``
+code: ``docs/security.md`` (``rllib:`` checkpoints and ``package.module:ClassName``
 must be trusted; ``ppo:`` and ``learned:`` directories are data, checked file by file).
 """
 
 from __future__ import annotations
 
 import contextlib
+import difflib
 import importlib
 import textwrap
 from collections.abc import Callable
@@ -92,7 +93,13 @@ def _is_user_spec(spec: str) -> bool:
 
 
 def _unknown(spec: str) -> ValueError:
-    return ValueError(f"unknown policy {spec!r}; known: {', '.join(POLICY_SPECS)}")
+    hint = ""
+    if isinstance(spec, str):
+        name, sep, param = spec.partition(":")
+        close = difflib.get_close_matches(name, list(POLICY_KINDS), n=1, cutoff=0.6)
+        if close:
+            hint = f" (did you mean {close[0] + sep + param!r}?)"
+    return ValueError(f"unknown policy {spec!r}{hint}; known: {', '.join(POLICY_SPECS)}")
 
 
 def make_policy(spec: str):
