@@ -1,4 +1,4 @@
-"""The bridge of issue 20 (item 4): environment ``b``'s bridged views against the ParallelEnv
+"""The bridge: environment ``b``'s bridged views against the ParallelEnv
 replaying the same episode (the replay test's machinery): the same belief logs (keys, order,
 readings), the same reference-policy actions, and the learned policy's features computed from
 the batched state equal to those from the views."""

@@ -1,4 +1,4 @@
-"""The acceptance test of issue 20: the batched simulator and the ParallelEnv (belief=factored)
+"""The acceptance test of the batched simulator: it and the ParallelEnv (belief=factored)
 replay the same episodes (same truth, actions and uniforms) to within 1e-9 in float64.
 
 The ParallelEnv's sensing draws ``world.rng.random((2, n))`` are replaced by the batched env's

@@ -1,4 +1,4 @@
-"""From the batched state to what the policies of ``agents/`` read (issue 20, item 4).
+"""From the batched state to what the policies of ``agents/`` read.
 
 * :func:`beliefs` / :func:`views`: environment ``b``'s per-robot
   :class:`~hazard_search_env.env.views.RobotView` objects, each with a
