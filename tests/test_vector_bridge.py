@@ -9,15 +9,10 @@ import numpy as np
 import pytest
 import torch
 
+from agents.learned.batched import learned_features, neighbour_features
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
 from hazard_search_env.vector import make_vec
-from hazard_search_env.vector.bridge import (
-    beliefs,
-    learned_features,
-    neighbour_features,
-    node_log,
-    views,
-)
+from hazard_search_env.vector.bridge import beliefs, node_log, views
 from tests.test_vector_replay import LARGE, PAPER, _actions, _Draws
 
 torch.set_num_threads(1)
@@ -101,7 +96,7 @@ def test_reference_policy_labels_bridged_states_as_on_the_parallel_env():
 
 
 def test_learned_features_from_the_batched_state_equal_those_from_the_views():
-    from agents.learned_features import FeatureExtractor
+    from agents.learned.features import FeatureExtractor
 
     fx = FeatureExtractor()
     checked = 0
