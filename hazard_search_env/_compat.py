@@ -32,26 +32,37 @@ class _AliasLoader(importlib.abc.Loader):
         self.target = target
 
     def create_module(self, spec):
-        old = spec.name
-        warnings.warn(f"{old} moved to {self.target}; the old path will be removed",
+        warnings.warn(f"{spec.name} moved to {self.target}; the old path will be removed",
                       DeprecationWarning, stacklevel=3)
         module = importlib.import_module(self.target)
-        sys.modules[old] = module
+        sys.modules[spec.name] = module
         return module
 
     def exec_module(self, module) -> None:  # the target module is already executed
         pass
 
 
-class _MovedFinder(importlib.abc.MetaPathFinder):
+class MovedFinder(importlib.abc.MetaPathFinder):
+    """Finds ``package.OLD`` for each ``OLD -> NEW`` of ``moved`` as ``package.NEW``."""
+
+    def __init__(self, package: str, moved: dict[str, str]) -> None:
+        self.package = package
+        self.moved = dict(moved)
+
     def find_spec(self, fullname, path=None, target=None):
         parent, _, leaf = fullname.rpartition(".")
-        if parent != _PKG or leaf not in MOVED:
+        if parent != self.package or leaf not in self.moved:
             return None
-        return importlib.util.spec_from_loader(fullname, _AliasLoader(f"{_PKG}.{MOVED[leaf]}"))
+        return importlib.util.spec_from_loader(
+            fullname, _AliasLoader(f"{self.package}.{self.moved[leaf]}"))
+
+
+def install_aliases(package: str, moved: dict[str, str]) -> None:
+    """Keep ``package``'s moved module paths importable (once per package)."""
+    if not any(isinstance(f, MovedFinder) and f.package == package for f in sys.meta_path):
+        sys.meta_path.insert(0, MovedFinder(package, moved))
 
 
 def install() -> None:
-    """Put the alias finder on ``sys.meta_path`` (once)."""
-    if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
-        sys.meta_path.insert(0, _MovedFinder())
+    """The aliases of this package's 0.1 module paths."""
+    install_aliases(_PKG, MOVED)
