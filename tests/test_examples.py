@@ -26,7 +26,8 @@ def _summary(stdout: str) -> dict:
 
 def test_every_example_has_a_test():
     tested = {"my_policies", "large_scenario", "vector_stepping", "custom_scenario",
-              "torchrl_loop"}
+              "torchrl_loop",
+              "rllib_local"}  # in tests/test_rllib.py, which runs in the RLlib venv
     present = {p.stem for p in (ROOT / "examples").glob("*.py") if p.stem != "__init__"}
     assert present == tested, present ^ tested
 

@@ -105,3 +105,27 @@ def test_evaluate_rllib_policy_and_the_ray_backend_agree_with_the_process_pool(t
     strip = [{k: v for k, v in r.items() if k not in timing} for r in local]
     assert strip == [{k: v for k, v in r.items() if k not in timing} for r in on_ray]
     assert (tmp_path / "ray" / "results.csv").stat().st_size > 0
+
+
+def test_the_rllib_example_evaluates_a_checkpoint(trained):
+    # examples/rllib_local.py, from the repository root as its docstring says, on the fixture's
+    # training directory (the training path it calls is train_rllib.main, run by the fixture)
+    import ast
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "RAY_USAGE_STATS_ENABLED": "0"}
+    out = subprocess.run([sys.executable, "-m", "examples.rllib_local", "--checkpoint",
+                          str(trained), "--steps", "10"], cwd=root, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    summary = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    assert summary["steps"] == 10 and summary["policy"].startswith("rllib:")
+    from baselines.common import run_episode
+
+    policy = RLlibPolicy.load(trained)
+    direct, _ = run_episode(policy.config, policy, seed=0, steps=10)  # the same episode here
+    assert summary["final_ospa"] == round(float(direct.ospa[-1].mean()), 3)
+    assert summary["failures"] == direct.failures
