@@ -9,6 +9,7 @@ from hazard_search_env.core.comms import Communication
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.world import Measurement
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
+from tests.test_faults import beliefs, fingerprint
 
 OPTIONS = {"targets": [[6.0, 6.0], [14.0, 12.0]], "hazards": [[4.0, 4.5]]}
 NO_FAIL = np.zeros(3, dtype=bool)
@@ -44,14 +45,6 @@ def run(steps=80, seed=0, options=OPTIONS, cls=Checked, **fields):
     return env
 
 
-def beliefs(env):
-    return [*env.estimators, env.base_estimator]
-
-
-def fingerprint(env):
-    return ([(e.targets.probs.tobytes(), e.hazards.probs.tobytes(), tuple(e.tree.leaves),
-              tuple(x.key for x in e.log)) for e in beliefs(env)],
-            env.world.positions.tobytes(), int(env.world.failures.sum()))
 
 
 # ---- the protocol, unit -----------------------------------------------------------------------
