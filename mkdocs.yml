@@ -22,6 +22,7 @@ nav:
   - The method: method.md
   - Design: design.md
   - Results: results.md
+  - Leaderboard: leaderboard.md
   - Limits: limits.md
   - Security: security.md
   - Other libraries and clusters: integrations.md

@@ -25,6 +25,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("baselines.evaluate",
                  "evaluate policies on the same seeds (results.csv, results.md, plots in "
                  "out/eval/)"),
+    "leaderboard": ("baselines.leaderboard",
+                    "the shipped policies over the scenario suite on public seeds "
+                    "(leaderboard.csv, .md, .png in out/leaderboard/)"),
     "train-ppo": ("baselines.train_ppo", "train a parameter-shared PPO policy (SB3; out/ppo/)"),
     "imitate": ("baselines.imitate",
                 "learn a decentralized policy by imitating the reference: dataset, behaviour "
