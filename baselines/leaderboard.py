@@ -157,7 +157,7 @@ def plot(rows: list[dict], policies: list[str], names: list[str], path: Path,
         for j in range(len(names)):
             text = "skipped" if np.isnan(grid[i, j]) else f"{grid[i, j]:.2f}"
             ax.text(j, i, text, ha="center", va="center", fontsize=8,
-                    color="black" if np.isnan(grid[i, j]) or grid[i, j] > 5 else "white")
+                    color="black" if np.isnan(grid[i, j]) or grid[i, j] < 5 else "white")
     ax.set_xticks(range(len(names)), names, rotation=20, ha="right")
     ax.set_yticks(range(len(policies)), policies)
     fig.colorbar(im, ax=ax, label="mean final team OSPA (m), lower is better")
