@@ -14,14 +14,7 @@ import pytest
 
 from hazard_search_env.core import limits, sets
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
-
-
-def rss_mib() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    pytest.skip("no /proc/self/status")
+from tests.test_soak import rss_mib
 
 
 def _soak(steps: int, **fields):
