@@ -1,4 +1,4 @@
-"""Issue 14: communication faults (drops, delays) in Alg. 1, outbox pruning, their invariants."""
+"""Communication faults (drops, delays) in Alg. 1, outbox pruning, their invariants."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Issue 21, item 6: hypothesis fuzz over config fields, reset options and actions.
+"""Hypothesis fuzz over config fields, reset options and actions.
 
 Every input is either accepted, and then used as declared (numbers with their declared types,
 a hashable config that round-trips, finite observations), or refused with a ``ValueError``

@@ -1,4 +1,4 @@
-"""Issue 14: size budgets before allocation, every bad input named, reset copies its options."""
+"""Size budgets before allocation, every bad input named, reset copies its options."""
 
 import tracemalloc
 import warnings

@@ -1,4 +1,4 @@
-"""Issue 14: a long episode stays bounded (slow; run with ``pytest -m slow tests/test_soak.py``)."""
+"""A long episode stays bounded (slow; run with ``pytest -m slow tests/test_soak.py``)."""
 
 import time
 

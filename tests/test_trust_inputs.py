@@ -1,4 +1,4 @@
-"""Issue 21, items 3 and 4: every bad config value, reset option and action refused by name.
+"""Every bad config value, reset option and action refused by name.
 
 Numbers are stored with their declared types (float fields as ``float``, counts as ``int``);
 an integer too large for a float is out of range, not an ``OverflowError``; enum fields take

@@ -1,4 +1,4 @@
-"""Issue 21, item 5: long runs stay under their documented caps (slow: ``pytest -m slow``).
+"""Long runs stay under their documented caps (slow: ``pytest -m slow``).
 
 What grows in a long episode, and its cap (README, "Limits"): the memo of set enumerations
 (``sets.CACHE_MAX_BYTES``, 256 MiB, shared by the process), the model memo (4,096 rows and 32

@@ -1,4 +1,4 @@
-"""Issue 21, item 1: no reading is lost or silently skipped.
+"""No reading is lost or silently skipped.
 
 Under ``batch_invariant`` a delivery of any size is applied (the fixed-point sums are taken in
 chunks, which changes no bit), and ``incorporate`` is all or nothing in both beliefs: a refused
