@@ -1,0 +1,130 @@
+"""PPO on the batched simulator (agents/learned/vec_rl.py, baselines/train_rl.py): the slots'
+inputs give the shipped policy's actions, the final-OSPA reward term, episode ends and
+resets, seed rules, and a tiny training run that writes loadable models."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("stable_baselines3")
+
+from agents.learned import LearnedPolicy  # noqa: E402
+from agents.learned.features import NEIGHBOUR_DIM, self_size  # noqa: E402
+from agents.learned.rl import split_flat  # noqa: E402
+from agents.learned.vec_rl import (  # noqa: E402
+    LearnedFeatureVecEnv,
+    evaluate_net,
+    flat_inputs,
+    unit,
+)
+from baselines import train_rl  # noqa: E402
+from hazard_search_env.vector.bridge import views  # noqa: E402
+
+torch.set_num_threads(1)
+MODEL = "models/learned_default"
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return LearnedPolicy.load(MODEL)
+
+
+def test_flat_inputs_give_the_shipped_policys_actions(policy):
+    """The padded layout (``k = N``, own row masked) through the net equals the policy acting
+    on the bridged views of every environment, at several states."""
+    env = LearnedFeatureVecEnv(3, "paper", seed=10001, ospa_weight=1.0)
+    vec = env.vec
+    obs, _ = vec.reset(seed=10001)
+    rng = np.random.default_rng(3)
+    N, sd = vec.n_robots, self_size(vec.config)
+    for _ in range(4):
+        flat = flat_inputs(vec, obs).reshape(vec.num_envs * N, -1)
+        x, nbr, mask = split_flat(flat, sd, N)
+        assert not mask.reshape(vec.num_envs, N, N).diagonal(dim1=1, dim2=2).any()
+        with torch.no_grad():
+            mine = unit(policy.net(x, nbr, mask)).numpy().reshape(vec.num_envs, N, 2)
+        for b in range(vec.num_envs):
+            vw = views(vec, b)
+            o = {a: obs[b, i].numpy() for i, a in enumerate(vw)}
+            acts = policy.act(vw, o)
+            ref = np.stack([acts[a] for a in vw])
+            np.testing.assert_allclose(mine[b], ref, atol=2e-4)
+        obs, *_ = vec.step(torch.as_tensor(rng.uniform(-1, 1, (vec.num_envs, N, 2))))
+
+
+def test_episode_end_reward_resets_and_seeds():
+    """Across two episode ends: the last step's reward is the env's minus ``w`` times each
+    robot's final OSPA, ``dones`` mark every slot of the ended env, the env restarts, and the
+    same seed gives the same slots' observations and rewards."""
+    runs = {}
+    for w in (0.0, 3.0):
+        env = LearnedFeatureVecEnv(2, "paper", seed=10002, ospa_weight=w, max_cycles=6)
+        obs0 = env.reset()
+        assert obs0.shape == (8, env.observation_space.shape[0])
+        rng = np.random.default_rng(0)
+        rows = []
+        for t in range(1, 14):
+            env.step_async(rng.uniform(-1, 1, (8, 2)))
+            obs, r, dones, infos = env.step_wait()
+            assert np.isfinite(obs).all() and np.isfinite(r).all()
+            assert dones.all() == (t % 6 == 0) and dones.any() == (t % 6 == 0)
+            if t % 6 == 0:
+                assert all(i["TimeLimit.truncated"] is False for i in infos)
+                assert all("terminal_observation" in i for i in infos)
+                assert int(env.vec.t.max()) == 0
+            rows.append((obs, r))
+        runs[w] = (rows, [f[0] for f in env.finished])
+    (a, fin_a), (b, fin_b) = runs[0.0], runs[3.0]
+    assert len(fin_a) == 4 and fin_a == fin_b
+    for t, ((oa, ra), (ob, rb)) in enumerate(zip(a, b, strict=True), start=1):
+        np.testing.assert_array_equal(oa, ob)
+        if t % 6:
+            np.testing.assert_array_equal(ra, rb)
+        else:
+            gap = ra - rb
+            assert (gap > 0).all()  # minus 3 x OSPA (> 0 here: no map is exact so early)
+    # the terminal term's size: 3 x the mean OSPA of the env's robots, averaged over robots
+    gaps = [(a[t - 1][1] - b[t - 1][1]).reshape(2, 4).mean(axis=1) for t in (6, 12)]
+    np.testing.assert_allclose(np.concatenate(gaps), 3.0 * np.array(fin_a), rtol=1e-5)
+
+
+def test_nan_actions_raise():
+    env = LearnedFeatureVecEnv(1, "paper", seed=10003)
+    env.reset()
+    with pytest.raises(ValueError, match="NaN"):
+        env.step_async(np.full((4, 2), np.nan))
+
+
+def test_evaluate_net_is_deterministic(policy):
+    a = evaluate_net(policy.net, "paper", num_envs=2, seed=10004, max_cycles=8)
+    b = evaluate_net(policy.net, "paper", num_envs=2, seed=10004, max_cycles=8)
+    np.testing.assert_array_equal(a["ospa"], b["ospa"])
+    assert a["ospa"].shape == (2,) and np.all((a["ospa"] >= 0) & (a["ospa"] <= 10))
+
+
+@pytest.mark.parametrize("flag,value", [("--seed", "9500"), ("--eval-seed", "5003"),
+                                        ("--seed", "10")])
+def test_training_and_validation_seeds_are_checked(flag, value):
+    with pytest.raises(ValueError, match=flag):
+        train_rl.main(["--init", MODEL, flag, value, "--out", "/nonexistent"])
+
+
+def test_tiny_training_run_writes_loadable_models(tmp_path, policy):
+    out = tmp_path / "rl"
+    meta = train_rl.main(["--init", MODEL, "--out", str(out), "--agent-steps", "128",
+                          "--num-envs", "2", "--n-steps", "8", "--batch-size", "32",
+                          "--epochs", "1", "--critic-warmup", "1", "--eval-envs", "2",
+                          "--eval-every", "1", "--config", "max_cycles=6"])
+    assert meta["agent_steps"] == 128  # two rollouts of 2 envs x 4 robots x 8 steps
+    assert [r["rollout"] for r in meta["curve"]] == [0, 1, 2]
+    for name in ("best", "final"):
+        pol = LearnedPolicy.load(out / name)
+        assert pol.net.self_dim == policy.net.self_dim
+    assert (out / "curve.csv").read_text().startswith("rollout,agent_steps,ospa")
+    # the critic warm-up left the actor as the clone after the first rollout; the second moved
+    first = LearnedPolicy.load(out / "final").net.state_dict()
+    moved = max(float((first[k] - v).abs().max()) for k, v in policy.net.state_dict().items())
+    assert moved > 0
+    assert NEIGHBOUR_DIM == 4
