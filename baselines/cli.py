@@ -34,6 +34,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
                 "cloning, DAgger (out/learned/)"),
     "finetune-learned": ("baselines.finetune_learned",
                          "PPO fine-tuning of a learned policy from its weights (out/learned_ft/)"),
+    "train-rl": ("baselines.train_rl",
+                 "PPO from a learned policy on the batched simulator, annealed cloning anchor "
+                 "(out/rl/)"),
+    "rl-report": ("baselines.rl_report",
+                  "learning-curve figure of a train-rl run with baselines on its validation "
+                  "episodes (RUN/learning_curve.png)"),
     "train-rllib": ("baselines.train_rllib",
                     "train multi-agent PPO with Ray RLlib, locally or on a cluster "
                     "(rllib extra; out/rllib/)"),

@@ -65,7 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 description=__doc__.split("\n")[0],
                                 formatter_class=HelpFormatter)
     p.add_argument("--init", required=True, help="learned model directory to start from")
-    p.add_argument("--out", default="out/rl", help="output directory")
+    p.add_argument("--out", default="out/rl",
+                   help="output directory: writes best/ and final/ (learned: models), "
+                        "curve.csv, progress.csv, summary.json")
     p.add_argument("--scenario", default="paper")
     p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
                    help="config overrides on top of the scenario")

@@ -32,7 +32,7 @@ from .batched import learned_features, neighbour_features
 from .features import NEIGHBOUR_DIM, self_size
 from .net import DeepSetPolicyNet
 
-__all__ = ["LearnedFeatureVecEnv", "flat_inputs", "unit", "evaluate_net"]
+__all__ = ["LearnedFeatureVecEnv", "flat_inputs", "unit", "evaluate_net", "evaluate_policy"]
 
 
 def unit(a: torch.Tensor) -> torch.Tensor:
@@ -170,4 +170,35 @@ def evaluate_net(net: DeepSetPolicyNet, scenario: str = "paper", *, num_envs: in
                     "mean_failures": float(fails.mean())}
         if bool(done.any()):  # a confidence stop: keep the ended envs' scores, run the rest
             raise ValueError("evaluate_net needs a fixed horizon (terminate_on_confidence "
+                             "off)")
+
+
+def evaluate_policy(policy, scenario: str = "paper", *, num_envs: int = 16,
+                    seed: int = 15000, **overrides: Any) -> dict:
+    """Run a policy of :mod:`agents` (``act(views, observations)``) in the same batched
+    environments as :func:`evaluate_net`, through the bridge's per-robot views
+    (:func:`hazard_search_env.vector.bridge.views`): the reference and the heuristics on the
+    validation episodes of a learning curve.  Same return value as :func:`evaluate_net`."""
+    from hazard_search_env.vector.bridge import views
+
+    vec = make_vec(num_envs, scenario, seed=seed, metrics="end", autoreset=False, **overrides)
+    obs, _ = vec.reset(seed=seed)
+    E, N = vec.num_envs, vec.n_robots
+    policy.reset(seed)
+    while True:
+        a = np.zeros((E, N, 2))
+        o = obs.cpu().numpy()
+        for b in range(E):
+            vw = views(vec, b)
+            acts = policy.act(vw, {ag: o[b, i] for i, ag in enumerate(vw)})
+            a[b] = np.stack([acts[ag] for ag in vw])
+        obs, _, term, trunc, info = vec.step(torch.as_tensor(a))
+        done = term | trunc
+        if bool(done.all()):
+            ospa = info["ospa"].to(torch.float64).mean(dim=1).cpu().numpy()
+            fails = vec.failures.sum(dim=1).cpu().numpy()
+            return {"ospa": ospa, "failures": fails, "mean_ospa": float(ospa.mean()),
+                    "mean_failures": float(fails.mean())}
+        if bool(done.any()):
+            raise ValueError("evaluate_policy needs a fixed horizon (terminate_on_confidence "
                              "off)")
