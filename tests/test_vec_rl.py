@@ -128,3 +128,55 @@ def test_tiny_training_run_writes_loadable_models(tmp_path, policy):
     moved = max(float((first[k] - v).abs().max()) for k, v in policy.net.state_dict().items())
     assert moved > 0
     assert NEIGHBOUR_DIM == 4
+
+
+@pytest.mark.parametrize("scenario,steps,n_envs", [("paper", 40, 2), ("large", 12, 1)])
+def test_team_belief_equals_the_harness_team_belief(scenario, steps, n_envs):
+    """The batched team belief against ``run_episode``'s (a belief of the config's kind fed
+    ``env.last_readings`` every step) on the same episodes as the replay test: same truth,
+    actions and uniforms, within 1e-9, with failures and detections along the way."""
+    from agents.learned.vec_rl import TeamBelief
+    from hazard_search_env.env.parallel import HazardSearchParallelEnv
+    from hazard_search_env.vector import make_vec
+    from tests.test_vector_replay import _actions, _Draws
+
+    seed = 10007
+    vec = make_vec(n_envs, scenario, seed=seed, max_cycles=steps + 1, autoreset=False)
+    vec.reset(seed=seed)
+    hazard = vec.q[0, 0].numpy() + 3.0  # next to robot 0's start: the robots drive into it
+    vec.reset(seed=seed, options={"hazards": hazard[None]})
+    team = TeamBelief(vec)
+    refs, draws, teams = [], [], []
+    for b in range(n_envs):
+        env = HazardSearchParallelEnv(vec.config)
+        tm, hm = vec.target_mask[b].numpy(), vec.hazard_mask[b].numpy()
+        env.reset(seed=0, options={"robots": vec.q[b].numpy(),
+                                   "targets": vec.targets[b].numpy()[tm],
+                                   "hazards": vec.hazards[b].numpy()[hm]})
+        d = _Draws()
+        env.world.rng = d
+        refs.append(env)
+        draws.append(d)
+        teams.append(env.new_belief())
+    goal = hazard
+    rng = np.random.default_rng(seed)
+    events = failures = 0
+    for _ in range(steps):
+        act = _actions(rng, vec.q.numpy(), goal, n_envs)
+        vec.step(torch.as_tensor(act))
+        team.update()
+        for b, env in enumerate(refs):
+            draws[b].u = vec.last_uniforms[b].numpy().copy()
+            env.step({a: act[b, i] for i, a in enumerate(env.agents)})
+            teams[b].incorporate(env.last_readings)
+            events += sum(m.z for m in env.last_readings)
+            failures += sum(m.f for m in env.last_readings)
+            np.testing.assert_allclose(team.P[b].numpy(), teams[b].target_occupancy(),
+                                       rtol=0, atol=1e-9)
+    assert events > 0 and failures > 0
+    ospa = team.ospa(torch.arange(n_envs))
+    for b in range(n_envs):
+        from hazard_search_env.core.metrics import ospa_and_gospa
+
+        want = ospa_and_gospa(teams[b].map_positions(), refs[b].world.targets)[0]
+        assert abs(ospa[b] - want) < 1e-9

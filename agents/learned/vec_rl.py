@@ -27,12 +27,16 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from hazard_search_env.vector.env import VecHazardSearchEnv, make_vec
+from hazard_search_env.vector.metrics import episode_metrics
+from hazard_search_env.vector.rows import local_rows
+from hazard_search_env.vector.update import event_update, quiet_update
 
 from .batched import learned_features, neighbour_features
 from .features import NEIGHBOUR_DIM, self_size
 from .net import DeepSetPolicyNet
 
-__all__ = ["LearnedFeatureVecEnv", "flat_inputs", "unit", "evaluate_net", "evaluate_policy"]
+__all__ = ["LearnedFeatureVecEnv", "TeamBelief", "flat_inputs", "unit", "evaluate_net",
+           "evaluate_policy"]
 
 
 def unit(a: torch.Tensor) -> torch.Tensor:
@@ -49,6 +53,57 @@ def flat_inputs(env: VecHazardSearchEnv, obs: torch.Tensor) -> torch.Tensor:
                       known.to(torch.float32)], dim=-1)
 
 
+class TeamBelief:
+    """The evaluation-only team target belief of every batched environment: a factored belief
+    fed every working robot's reading at every step (the harness's ``team_ospa`` of
+    :func:`baselines.common.run_episode`), with the batched simulator's own update functions.
+    No policy sees it; in ``large``, where a robot's own map stays near its prior, its OSPA is
+    the score.
+
+    Call :meth:`update` after every ``vec.step`` (before any ``reset_at``) and :meth:`reset`
+    for the environments that restart."""
+
+    def __init__(self, vec: VecHazardSearchEnv) -> None:
+        self.vec = vec
+        spec = vec.spec
+        self._pattern = spec.tensor(spec.target.pattern, torch.float64)
+        self.P = vec.P[:, vec.n_robots].clone()  # the base's belief: the prior at reset
+        self._scratch = torch.zeros(self.P.numel() + 1, dtype=self.P.dtype, device=vec.device)
+        self._env_of = torch.arange(vec.num_envs, device=vec.device)[:, None].expand(
+            vec.num_envs, vec.n_robots)
+
+    def reset(self, idx: torch.Tensor) -> None:
+        """Back to the prior in environments ``idx`` (bool mask or indices), after
+        ``vec.reset_at(idx)``."""
+        self.P[idx] = self.vec.P[idx, self.vec.n_robots]
+
+    def update(self) -> None:
+        """Incorporate the readings of the step just taken: no events, then the events in
+        robot order (``z`` of working robots only, as the factored belief does)."""
+        vec, spec = self.vec, self.vec.spec
+        slot = (vec.t - 1).clamp(min=0, max=spec.max_cycles - 1)
+        e = torch.arange(vec.num_envs, device=vec.device)
+        q = vec.log_q[e, :, slot]  # (E, N, 2): where each robot sensed this step
+        z = vec.log_z[e, :, slot]
+        working = ~vec.last_failed
+        rows = local_rows(spec.target, q, self._pattern)
+        vals = rows.values.to(self.P.dtype)
+        quiet = working & ~z
+        quiet_update(self.P, self._scratch, self._env_of[quiet], rows.cells[quiet],
+                     vals[quiet])
+        ev = working & z
+        if bool(ev.any()):
+            event_update(self.P, spec.target, self._env_of[ev], rows.ix0[ev], rows.iy0[ev],
+                         rows.cells[ev], vals[ev], 1.0 - vec.config.p_fp)
+
+    def ospa(self, idx: torch.Tensor) -> np.ndarray:
+        """The team estimate's OSPA (m) in environments ``idx`` (indices), ``(len(idx),)``."""
+        vec = self.vec
+        o, _, _ = episode_metrics(vec.config, self.P[idx][:, None], vec.targets[idx],
+                                  vec.target_mask[idx])
+        return o[:, 0]
+
+
 class LearnedFeatureVecEnv(VecEnv):
     """SB3 ``VecEnv`` of ``num_envs x N`` slots over :func:`~hazard_search_env.vector.make_vec`.
 
@@ -59,15 +114,23 @@ class LearnedFeatureVecEnv(VecEnv):
         here).
     ospa_weight : float
         Weight of the final-OSPA term of the last step's reward (>= 0).
+    score : {"own", "team"}
+        Whose final OSPA that term is: each robot's own map's (the paper world's score) or
+        the :class:`TeamBelief`'s, the same for every robot of an environment (``large``).
     """
 
     def __init__(self, num_envs: int, scenario: str = "paper", *, seed: int = 10000,
-                 ospa_weight: float = 1.0, device: str = "cpu", **overrides: Any) -> None:
+                 ospa_weight: float = 1.0, score: str = "own", device: str = "cpu",
+                 **overrides: Any) -> None:
         if not ospa_weight >= 0.0:
             raise ValueError(f"ospa_weight must be >= 0, got {ospa_weight!r}")
+        if score not in ("own", "team"):
+            raise ValueError(f"score must be 'own' or 'team', got {score!r}")
         self.ospa_weight = float(ospa_weight)
+        self.score = score
         self.vec = make_vec(num_envs, scenario, device=device, seed=seed, metrics="end",
                             autoreset=False, **overrides)
+        self.team = TeamBelief(self.vec) if score == "team" else None
         self.n_robots = N = self.vec.n_robots
         self.self_dim = self_size(self.vec.config)
         self.k = N
@@ -79,7 +142,8 @@ class LearnedFeatureVecEnv(VecEnv):
         self._seed = int(seed)
         self._actions: torch.Tensor | None = None
         self._obs: torch.Tensor | None = None
-        #: per finished episode: (mean final OSPA over robots, failures); the caller clears it
+        #: per finished episode: (final OSPA: the robots' mean or the team's, failures); the
+        #: caller clears it
         self.finished: list[tuple[float, int]] = []
 
     def _flat(self, obs: torch.Tensor) -> np.ndarray:
@@ -87,6 +151,8 @@ class LearnedFeatureVecEnv(VecEnv):
 
     def reset(self) -> np.ndarray:
         obs, _ = self.vec.reset(seed=self._seed)
+        if self.team is not None:
+            self.team.reset(torch.ones(self.vec.num_envs, dtype=torch.bool))
         return self._flat(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -99,22 +165,29 @@ class LearnedFeatureVecEnv(VecEnv):
     def step_wait(self):
         vec, N = self.vec, self.n_robots
         obs, r, term, trunc, info = vec.step(self._actions)
+        if self.team is not None:
+            self.team.update()
         done_env = term | trunc
         r = r.to(torch.float64).clone()
         infos: list[dict] = [{} for _ in range(self.num_envs)]
         if bool(done_env.any()):
-            ospa = info["ospa"].to(torch.float64)
-            r[done_env] -= self.ospa_weight * ospa[done_env]
-            final = self._flat(obs)
             idx = torch.nonzero(done_env).reshape(-1)
-            for b in idx.tolist():
-                self.finished.append((float(ospa[b].mean()), int(vec.failures[b].sum())))
+            if self.team is None:
+                ospa = info["ospa"].to(torch.float64)[idx]
+            else:
+                ospa = torch.as_tensor(self.team.ospa(idx))[:, None].expand(len(idx), N)
+            r[idx] -= self.ospa_weight * ospa
+            final = self._flat(obs)
+            for k, b in enumerate(idx.tolist()):
+                self.finished.append((float(ospa[k].mean()), int(vec.failures[b].sum())))
             for b in idx.tolist():
                 for i in range(N):
                     k = b * N + i
                     infos[k]["terminal_observation"] = final[k]
                     infos[k]["TimeLimit.truncated"] = False
             obs = vec.reset_at(done_env)
+            if self.team is not None:
+                self.team.reset(done_env)
         dones = np.repeat(done_env.cpu().numpy(), N)
         return self._flat(obs), r.reshape(-1).cpu().numpy().astype(np.float32), dones, infos
 
@@ -144,14 +217,25 @@ class LearnedFeatureVecEnv(VecEnv):
         return [indices] if isinstance(indices, int) else list(indices)
 
 
+def _scores(vec, info: dict, team: TeamBelief) -> dict:
+    ospa = info["ospa"].to(torch.float64).mean(dim=1).cpu().numpy()
+    team_ospa = team.ospa(torch.arange(vec.num_envs, device=vec.device))
+    fails = vec.failures.sum(dim=1).cpu().numpy()
+    return {"ospa": ospa, "team_ospa": team_ospa, "failures": fails,
+            "mean_ospa": float(ospa.mean()), "mean_team_ospa": float(team_ospa.mean()),
+            "mean_failures": float(fails.mean())}
+
+
 @torch.no_grad()
 def evaluate_net(net: DeepSetPolicyNet, scenario: str = "paper", *, num_envs: int = 16,
                  seed: int = 15000, **overrides: Any) -> dict:
     """Run ``net`` deterministically (unit actions) for one episode in each of ``num_envs``
-    batched environments of ``seed``; returns per-env mean final OSPA (m) over robots and
-    failures (numpy arrays) and their means."""
+    batched environments of ``seed``; returns per env (numpy arrays) the robots' mean final
+    OSPA (m, ``ospa``), the :class:`TeamBelief`'s (``team_ospa``) and the failures, and their
+    means (``mean_*``)."""
     vec = make_vec(num_envs, scenario, seed=seed, metrics="end", autoreset=False, **overrides)
     obs, _ = vec.reset(seed=seed)
+    team = TeamBelief(vec)
     E, N = vec.num_envs, vec.n_robots
     sd = self_size(vec.config)
     net = net.eval()
@@ -162,12 +246,10 @@ def evaluate_net(net: DeepSetPolicyNet, scenario: str = "paper", *, num_envs: in
         mask = flat[:, sd + N * NEIGHBOUR_DIM:] > 0.5
         a = unit(net(x, nbr, mask).to(torch.float64)).reshape(E, N, 2)
         obs, _, term, trunc, info = vec.step(a)
+        team.update()
         done = term | trunc
         if bool(done.all()):
-            ospa = info["ospa"].to(torch.float64).mean(dim=1).cpu().numpy()
-            fails = vec.failures.sum(dim=1).cpu().numpy()
-            return {"ospa": ospa, "failures": fails, "mean_ospa": float(ospa.mean()),
-                    "mean_failures": float(fails.mean())}
+            return _scores(vec, info, team)
         if bool(done.any()):  # a confidence stop: keep the ended envs' scores, run the rest
             raise ValueError("evaluate_net needs a fixed horizon (terminate_on_confidence "
                              "off)")
@@ -183,6 +265,7 @@ def evaluate_policy(policy, scenario: str = "paper", *, num_envs: int = 16,
 
     vec = make_vec(num_envs, scenario, seed=seed, metrics="end", autoreset=False, **overrides)
     obs, _ = vec.reset(seed=seed)
+    team = TeamBelief(vec)
     E, N = vec.num_envs, vec.n_robots
     policy.reset(seed)
     while True:
@@ -193,12 +276,10 @@ def evaluate_policy(policy, scenario: str = "paper", *, num_envs: int = 16,
             acts = policy.act(vw, {ag: o[b, i] for i, ag in enumerate(vw)})
             a[b] = np.stack([acts[ag] for ag in vw])
         obs, _, term, trunc, info = vec.step(torch.as_tensor(a))
+        team.update()
         done = term | trunc
         if bool(done.all()):
-            ospa = info["ospa"].to(torch.float64).mean(dim=1).cpu().numpy()
-            fails = vec.failures.sum(dim=1).cpu().numpy()
-            return {"ospa": ospa, "failures": fails, "mean_ospa": float(ospa.mean()),
-                    "mean_failures": float(fails.mean())}
+            return _scores(vec, info, team)
         if bool(done.any()):
             raise ValueError("evaluate_policy needs a fixed horizon (terminate_on_confidence "
                              "off)")
