@@ -57,9 +57,13 @@ def baselines_on_validation(run: Path, policies: list[str], meta: dict) -> dict:
             continue
         res = evaluate_policy(make_policy(spec), a["scenario"], num_envs=a["eval_envs"],
                               seed=a["eval_seed"], **overrides)
-        got[spec] = {"ospa": res["ospa"].tolist(), "failures": res["failures"].tolist()}
+        key = "ospa" if a.get("score", "own") == "own" else "team_ospa"
+        got[spec] = {"ospa": res[key].tolist(), "own_ospa": res["ospa"].tolist(),
+                     "team_ospa": res["team_ospa"].tolist(),
+                     "failures": res["failures"].tolist()}
         cache.write_text(json.dumps(got, indent=1))
-        print(f"{spec}: validation OSPA {res['mean_ospa']:.3f} +- {_ci(res['ospa']):.3f} m, "
+        print(f"{spec}: validation OSPA {np.mean(got[spec]['ospa']):.3f} +- "
+              f"{_ci(got[spec]['ospa']):.3f} m, "
               f"failures {res['mean_failures']:.2f}", flush=True)
     return got
 

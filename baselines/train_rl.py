@@ -20,7 +20,8 @@ robot's own final OSPA at the last step (:mod:`agents.learned.vec_rl`), normaliz
 Every ``--eval-every`` rollouts the deterministic policy (unit actions, as shipped) runs one
 episode in each of ``--eval-envs`` batched validation environments of ``--eval-seed``, and the
 curve (agent-steps, mean final OSPA with its 95% interval, failures, wall time) goes to
-``curve.csv``; the policy with the best validation OSPA is kept.  Training uses seeds from
+``curve.csv`` (``ospa`` is the score of ``--score``; ``own_ospa`` and ``team_ospa`` both); the
+policy with the best validation score is kept.  Training uses seeds from
 10000 up; validation seeds must not be the evaluation seeds (paper 5000-5039, ``large``
 6000-6011) nor the reserved 9000-9999.
 
@@ -83,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-std-init", type=float, default=-1.2)
     p.add_argument("--ospa-weight", type=float, default=2.0,
                    help="weight of each robot's final OSPA (m) in the last step's reward")
+    p.add_argument("--score", choices=("own", "team"), default="own",
+                   help="whose final OSPA scores an episode (reward term, validation, "
+                        "selection): each robot's own map (paper) or the team belief (large)")
     p.add_argument("--bc-coef", type=float, default=1.0, help="initial cloning-term weight")
     p.add_argument("--bc-anneal", type=float, default=0.5,
                    help="share of training over which the cloning weight falls to 0")
@@ -120,7 +124,7 @@ def main(argv: list[str] | None = None) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     base = LearnedFeatureVecEnv(args.num_envs, args.scenario, seed=args.seed,
-                                ospa_weight=args.ospa_weight, **overrides)
+                                ospa_weight=args.ospa_weight, score=args.score, **overrides)
     config = base.vec.config
     venv = VecNormalize(base, norm_obs=False, norm_reward=True, gamma=args.gamma)
     kwargs = policy_kwargs_for(init.net, base.k, args.log_std_init)
@@ -145,8 +149,10 @@ def main(argv: list[str] | None = None) -> dict:
 
     def validate(rollout: int, steps: int, net) -> dict:
         res = evaluate_net(net, args.scenario, **eval_kw)
-        row = {"rollout": rollout, "agent_steps": steps, "ospa": res["mean_ospa"],
-               "ospa_ci95": _ci(res["ospa"]), "failures": res["mean_failures"],
+        key = "ospa" if args.score == "own" else "team_ospa"
+        row = {"rollout": rollout, "agent_steps": steps, "ospa": float(res[key].mean()),
+               "ospa_ci95": _ci(res[key]), "own_ospa": res["mean_ospa"],
+               "team_ospa": res["mean_team_ospa"], "failures": res["mean_failures"],
                "failures_ci95": _ci(res["failures"]), "bc_coef": clone.coef,
                "wall_seconds": time.perf_counter() - t0}
         curve.append(row)

@@ -180,3 +180,22 @@ def test_team_belief_equals_the_harness_team_belief(scenario, steps, n_envs):
 
         want = ospa_and_gospa(teams[b].map_positions(), refs[b].world.targets)[0]
         assert abs(ospa[b] - want) < 1e-9
+
+
+def test_team_score_is_the_same_for_every_robot_of_an_env():
+    runs = {}
+    for w in (0.0, 2.0):
+        env = LearnedFeatureVecEnv(2, "paper", seed=10008, ospa_weight=w, score="team",
+                                   max_cycles=5)
+        env.reset()
+        rng = np.random.default_rng(1)
+        for _ in range(5):
+            env.step_async(rng.uniform(-1, 1, (8, 2)))
+            _, r, dones, _ = env.step_wait()
+        assert dones.all()
+        runs[w] = (r, [f[0] for f in env.finished])
+    gap = (runs[0.0][0] - runs[2.0][0]).reshape(2, 4)
+    np.testing.assert_allclose(gap, np.repeat(2.0 * np.array(runs[0.0][1])[:, None], 4, 1),
+                               rtol=1e-5)
+    with pytest.raises(ValueError, match="score"):
+        LearnedFeatureVecEnv(1, "paper", score="mine")
