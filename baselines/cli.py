@@ -40,6 +40,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "rl-report": ("baselines.rl_report",
                   "learning-curve figure of a train-rl run with baselines on its validation "
                   "episodes (RUN/learning_curve.png)"),
+    "paired": ("baselines.paired",
+               "paired comparison of two policies on the same seeds from evaluate's CSVs "
+               "(markdown table)"),
     "train-rllib": ("baselines.train_rllib",
                     "train multi-agent PPO with Ray RLlib, locally or on a cluster "
                     "(rllib extra; out/rllib/)"),

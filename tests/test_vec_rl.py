@@ -199,3 +199,31 @@ def test_team_score_is_the_same_for_every_robot_of_an_env():
                                rtol=1e-5)
     with pytest.raises(ValueError, match="score"):
         LearnedFeatureVecEnv(1, "paper", score="mine")
+
+
+def test_paired_comparison_against_a_hand_computation(tmp_path):
+    from scipy import stats
+
+    from baselines import paired
+
+    rng = np.random.default_rng(5)
+    a, b = rng.uniform(0.5, 3, 12), rng.uniform(0.5, 3, 12)
+    fa, fb = rng.integers(0, 4, 12), rng.integers(0, 4, 12)
+    rows = []
+    for s in range(12):
+        rows.append({"policy": "x", "seed": 5000 + s, "final_ospa": a[s], "failures": fa[s],
+                     "act_seconds": 0.1})
+        rows.append({"policy": "ref", "seed": 5000 + s, "final_ospa": b[s],
+                     "failures": fb[s], "act_seconds": 2.0})
+    rows.append({"policy": "ref", "seed": 7, "final_ospa": 9.0, "failures": 0,
+                 "act_seconds": 1.0})  # unpaired: ignored
+    res = paired.paired(rows, "x", "ref")
+    d = a - b
+    assert res["n"] == 12 and res["better"] == int((d < 0).sum())
+    assert res["diff"] == pytest.approx(d.mean())
+    assert res["diff_ci95"] == pytest.approx(stats.t.ppf(0.975, 11) * d.std(ddof=1) / 12 ** 0.5)
+    assert res["ratio"] == pytest.approx(a.mean() / b.mean())
+    assert res["failures_diff"] == pytest.approx((fa - fb).mean())
+    assert res["decision_speedup"] == pytest.approx(20.0)
+    with pytest.raises(ValueError, match="no rows of policy 'y'"):
+        paired.paired(rows, "y", "ref")
