@@ -141,10 +141,3 @@ def test_reward_rule_with_its_dropped_nodes_matches_the_reference(p_fp, p_f):
                                           (np.where(mu > 0, p, 0.0), mu, r, al)))[0].numpy()
         assert want.max() > 1e-4
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-11)
-
-
-def test_multihop_is_refused_by_name():
-    import pytest
-
-    with pytest.raises(ValueError, match="comm_multihop"):
-        make_vec(2, scenario="large", comm_multihop=True)

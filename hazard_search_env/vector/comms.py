@@ -14,6 +14,21 @@ station's belief, so it inherits the base's column.
 The readings a robot has not yet got to every node (its *backlog*, Alg. 1's outbox) stay in
 the per-robot log of the episode, ``(B, N, max_cycles)`` slots indexed by step: a robot takes
 one reading per step, so the log never overflows and no reading is ever dropped.
+
+**Multi-hop** (``comm_multihop=True``, :func:`route_multihop`; the module notes "Multi-hop"
+of :mod:`.core.comms`, fault-free).  Every node also relays what it received, so what a node
+holds of a robot is no longer a prefix of its steps (a failure notice, heard by the
+neighbours, may come before the readings that led to it; a failed robot's readings go on
+travelling after it).  The bookkeeping is then the held bitmap itself: node ``j`` holds robot
+``i``'s reading of step ``s`` iff ``arrived[b, j, i, s - 1] >= 0`` (one slot per robot and
+step, so one key per slot, whatever the incarnation).  Without faults the single env's
+protocol reduces to one synchronous rule per step: a working robot offers what it held at the
+end of the previous step plus its own new reading, the base station what it held; what node
+``j`` adds in the exchange is the union of what its contacts offer, less what it holds after
+its own reading and the failure notices of this step (each reading once, nothing twice; what
+a node received this step is relayed from the next, one hop per step).  A replaced robot
+holds the base station's readings.  The bitmap has a slot for every step of the episode, so
+nothing is ever dropped; a step past ``max_cycles`` (no slot) is refused by the env.
 """
 
 from __future__ import annotations
@@ -22,7 +37,7 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["Deliveries", "route"]
+__all__ = ["Deliveries", "route", "route_multihop"]
 
 
 @dataclass
@@ -31,8 +46,9 @@ class Deliveries:
     step)`` (key order within a node's batch).
 
     ``node`` the flat receiving node ``b * (N + 1) + j``; ``sender``; ``step``; ``env``.
-    ``notice_*``: failure notices (the failed robot's ``f = 1`` reading at its failure site),
-    sorted the same way.
+    ``notice_*``: failure notices (the failed robot's ``f = 1`` reading at its failure site,
+    of step ``notice_step``: this step's, or an earlier one relayed under multi-hop), sorted
+    the same way.  The readings (not notices) all have ``f = 0``.
     """
 
     env: torch.Tensor
@@ -42,6 +58,7 @@ class Deliveries:
     notice_env: torch.Tensor
     notice_node: torch.Tensor
     notice_sender: torch.Tensor
+    notice_step: torch.Tensor
 
 
 def disk(nodes: torch.Tensor, radius: float) -> torch.Tensor:
@@ -89,7 +106,47 @@ def route(held: torch.Tensor, birth: torch.Tensor, t: torch.Tensor, near: torch.
     npairs = torch.nonzero(hear.transpose(1, 2))  # (b, j, i)
     d = Deliveries(env=pb, node=pb * (N + 1) + pj, sender=pi, step=step,
                    notice_env=npairs[:, 0], notice_node=npairs[:, 0] * (N + 1) + npairs[:, 1],
-                   notice_sender=npairs[:, 2])
+                   notice_sender=npairs[:, 2], notice_step=t[npairs[:, 0]])
+    return contact[:, :N, :N], d
+
+
+def route_multihop(held: torch.Tensor, failures: torch.Tensor, t: torch.Tensor,
+                   near: torch.Tensor, failed: torch.Tensor
+                   ) -> tuple[torch.Tensor, Deliveries]:
+    """One step of multi-hop Alg. 1 in every environment (module notes); changes nothing.
+
+    ``held (B, N + 1, N, T)`` bool: node ``j`` holds robot ``i``'s reading of step ``s + 1``
+    at the end of the previous step (``T``: the steps so far, ``max(t)``); ``failures
+    (B, N, T)`` bool: that reading is a failure notice (``f = 1``; this step's included);
+    ``t (B,)``, ``near (B, N + 1, N + 1)``, ``failed (B, N)`` as in :func:`route`.  The caller
+    records the deliveries (in ``held``'s source, ``arrived``) and copies the base station's
+    holdings into the replaced robots.
+    """
+    B, N = failed.shape
+    T = held.shape[-1]
+    dev = failed.device
+    working = ~failed
+    active = torch.cat([working, torch.ones((B, 1), dtype=torch.bool, device=dev)], dim=1)
+    contact = near & active[:, :, None] & active[:, None, :]  # (B, N+1, N+1)
+    now = torch.nn.functional.one_hot(t - 1, T).to(torch.bool)  # (B, T): this step's slot
+    eye = torch.eye(N + 1, N, dtype=torch.bool, device=dev)[None]  # node j == robot i
+    own = (eye & working[:, None, :])[..., None] & now[:, None, None, :]  # (B, N+1, N, T)
+    offer = held | own  # what each node relays now (a failed robot is no contact)
+    # failure notices: the base always, working robots within R_c
+    hear = torch.cat([near[:, :N, :N] & working[:, None, :],
+                      torch.ones((B, N, 1), dtype=torch.bool, device=dev)], dim=2)
+    hear = (hear & failed[:, :, None]).transpose(1, 2)  # (B, receiver j, sender i)
+    notice = hear[..., None] & now[:, None, None, :]
+    before = offer | notice  # held before the exchange
+    c = contact.to(torch.float32)
+    got = torch.bmm(c, offer.reshape(B, N + 1, N * T).to(torch.float32)) > 0
+    new = got.reshape(B, N + 1, N, T) & ~before
+    f = failures[:, None, :, :]
+    rb, rj, ri, rs = torch.nonzero((own | new) & ~f, as_tuple=True)  # sorted (b, j, i, s)
+    nb, nj, ni, ns = torch.nonzero(notice | (new & f), as_tuple=True)
+    d = Deliveries(env=rb, node=rb * (N + 1) + rj, sender=ri, step=rs + 1,
+                   notice_env=nb, notice_node=nb * (N + 1) + nj, notice_sender=ni,
+                   notice_step=ns + 1)
     return contact[:, :N, :N], d
 
 

@@ -10,7 +10,8 @@ One step is the single env's (:class:`.HazardSearchParallelEnv`, "One step" in
 3. sense: two uniform draws per robot, failure ``f_i`` (eq. 2 on the true hazards), then
    detection ``z_i`` (eq. 3 on the true targets, 0 if failed);
 4. communicate: Alg. 1 (:mod:`.comms`), failure notices to the working robots within ``R_c``
-   and to the base station;
+   and to the base station; with ``comm_multihop`` every node also relays what it received
+   (:func:`.comms.route_multihop`);
 5. incorporate: one batch per node, no-event readings first, then the events in groups of 6
    in key order (:mod:`.update`);
 6. replace: a failed robot restarts at the base with a copy of the base station's belief;
@@ -33,7 +34,7 @@ from hazard_search_env.beliefs.factored.belief import (  # noqa: F401  (EVENT_GR
     prior_mean,
 )
 from hazard_search_env.core.config import HazardSearchConfig
-from hazard_search_env.vector.comms import disk, replace, route
+from hazard_search_env.vector.comms import disk, replace, route, route_multihop
 from hazard_search_env.vector.information import InformationRule, reading_information
 from hazard_search_env.vector.metrics import episode_metrics
 from hazard_search_env.vector.observe import observe
@@ -115,11 +116,13 @@ class VecHazardSearchEnv:
         ``log_q``); t : (E,) step; birth, incarnation, failures : (E, N)
     P : (E, N + 1, m_t) target occupancies of the robots and (last) the base station
     R : (E, N + 1, m_h) hazard occupancies
-    held : (E, N, N + 1) Alg. 1's bookkeeping (:mod:`.comms`)
+    held : (E, N, N + 1) Alg. 1's bookkeeping (:mod:`.comms`; one hop: multi-hop reads
+        ``arrived``)
     log_q, log_z, log_f : (E, N, max_cycles, 2), (E, N, max_cycles) every robot's own
         readings (position, detection, failure), one slot per step
     arrived : (E, N + 1, N, max_cycles) int32, when (``2 t + phase``) node ``j`` got robot
-        ``i``'s reading of step ``s`` (-1: not held), for :mod:`.bridge`'s belief logs
+        ``i``'s reading of step ``s`` (-1: not held), for :mod:`.bridge`'s belief logs and,
+        under ``comm_multihop``, the held bitmap that multi-hop relays from
     """
 
     def __init__(self, config: HazardSearchConfig, num_envs: int, *,
@@ -268,6 +271,9 @@ class VecHazardSearchEnv:
         spec, c = self.spec, self.config
         E, N = self.num_envs, self.n_robots
         dt = self.dtype
+        if bool((self.t >= spec.max_cycles).any()):  # a reading without a slot in the logs
+            raise RuntimeError(f"an environment is at step max_cycles={spec.max_cycles}: reset "
+                               "it (reset_at) before stepping it again")
         self.t += 1
         t = self.t
         # move
@@ -295,7 +301,12 @@ class VecHazardSearchEnv:
         # communicate (Alg. 1)
         base = spec.tensor(spec.base, torch.float64).expand(E, 1, 2)
         near = disk(torch.cat([q, base], dim=1), c.comm_radius)
-        adj, d = route(self.held, self.birth, t, near, failed)
+        if c.comm_multihop:
+            T = int(t.max())
+            adj, d = route_multihop(self.arrived[..., :T] >= 0, self.log_f[..., :T], t, near,
+                                    failed)
+        else:
+            adj, d = route(self.held, self.birth, t, near, failed)
         self.last_adjacency = adj
         self._record_arrivals(d, t)
         # incorporate
@@ -348,36 +359,46 @@ class VecHazardSearchEnv:
         """Model rows of every delivered reading: a reading of this step from the rows of the
         reward (the same position, computed once), an older one (a backlog) from one
         evaluation per distinct reading, however many nodes it reaches."""
+        tr, hr = self._reading_rows(d.env, d.sender, d.step, [(self.spec.target, trow),
+                                                              (self.spec.hazard, hrow)])
+        return tr, hr
+
+    def _reading_rows(self, env: torch.Tensor, sender: torch.Tensor, step: torch.Tensor,
+                      grids: list) -> list[Rows]:
+        """Rows on each ``(grid, this step's rows)`` of ``grids`` of the readings ``(env,
+        sender, step)``: this step's from the given rows, older ones from ``log_q``."""
         E, N, L = self.num_envs, self.n_robots, self.spec.max_cycles
-        src = d.env * N + d.sender
-        back = d.step != self.t[d.env]
-        tabs_t, tabs_h = [_flat(trow)], [_flat(hrow)]
+        pats = {id(self.spec.target): self._tpat, id(self.spec.hazard): self._hpat}
+        src = env * N + sender
+        back = step != self.t[env]
+        tabs = [[_flat(rows)] for _, rows in grids]
         if bool(back.any()):
-            key = src[back] * L + (d.step[back] - 1)
+            key = src[back] * L + (step[back] - 1)
             uk, inv = torch.unique(key, return_inverse=True)
             pos = self.log_q.view(E * N * L, 2)[uk]
-            tabs_t.append(self._rows(self.spec.target, pos, self._tpat))
-            tabs_h.append(self._rows(self.spec.hazard, pos, self._hpat))
+            for (grid, _), tab in zip(grids, tabs, strict=True):
+                tab.append(self._rows(grid, pos, pats[id(grid)]))
             src = src.clone()
             src[back] = E * N + inv
-        return _take(tabs_t, src), _take(tabs_h, src)
+        return [_take(tab, src) for tab in tabs]
 
     def _record_arrivals(self, d, t: torch.Tensor) -> None:
         """``arrived`` of this step's deliveries and notices (in the single env's batch order:
         own reading and notices by sender, then the exchange by sender and step)."""
         N = self.n_robots
         j = d.node - d.env * (N + 1)
-        own = j == d.sender
+        own = (j == d.sender) & (d.step == t[d.env])  # (a successor may get its predecessor's)
         self.arrived[d.env, j, d.sender, d.step - 1] = (2 * t[d.env] + (~own).to(t.dtype)
                                                        ).to(torch.int32)
         if d.notice_env.numel():
             nj = d.notice_node - d.notice_env * (N + 1)
             tn = t[d.notice_env]
-            self.arrived[d.notice_env, nj, d.notice_sender, tn - 1] = (2 * tn).to(torch.int32)
+            relayed = (d.notice_step != tn).to(t.dtype)  # multi-hop: in the exchange
+            self.arrived[d.notice_env, nj, d.notice_sender, d.notice_step - 1] = (
+                2 * tn + relayed).to(torch.int32)
 
     def _incorporate(self, d, trow: Rows, hrow: Rows) -> None:
         spec, c = self.spec, self.config
-        N = self.n_robots
         zz = self.log_z[d.env, d.sender, d.step - 1]
         Pf = self.P.view(-1, spec.target.n_cells)
         Rf = self.R.view(-1, spec.hazard.n_cells)
@@ -386,7 +407,8 @@ class VecHazardSearchEnv:
         # failure site is this step's position: the reward's rows)
         quiet_update(Rf, self._scratch_h, d.node, hr.cells, hr.values)
         if d.notice_env.numel():
-            nr = _take([_flat(hrow)], d.notice_env * N + d.notice_sender)
+            (nr,) = self._reading_rows(d.notice_env, d.notice_sender, d.notice_step,
+                                       [(spec.hazard, hrow)])
             event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
                          1.0 - c.p_f)
         quiet = ~zz

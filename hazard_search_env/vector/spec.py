@@ -42,9 +42,6 @@ def check_config(config: HazardSearchConfig) -> None:
         if getattr(c, name) != 0.0:
             raise ValueError(f"{name} must be 0 in the batched simulator (communication faults "
                              f"are not implemented there), got {getattr(c, name)!r}")
-    if c.comm_multihop:
-        raise ValueError("comm_multihop must be False in the batched simulator (it implements "
-                         "Alg. 1's one-hop exchange; multi-hop relaying runs in the ParallelEnv)")
     if c.comm_delay != 0:
         raise ValueError(f"comm_delay must be 0 in the batched simulator, got {c.comm_delay!r}")
     if c.batch_invariant:
