@@ -8,6 +8,10 @@ STAMP := $(VENV)/.installed
 RLLIB_VENV := .venv-rllib
 RLLIB_PY := $(RLLIB_VENV)/bin/python
 RLLIB_STAMP := $(RLLIB_VENV)/.installed
+# BenchMARL 1.5 needs torchrl < 0.12 (the main venv has 0.15): its own venv and constraints.
+BENCHMARL_VENV := .venv-benchmarl
+BENCHMARL_PY := $(BENCHMARL_VENV)/bin/python
+BENCHMARL_STAMP := $(BENCHMARL_VENV)/.installed
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
@@ -15,7 +19,8 @@ export MPLBACKEND := Agg
 # Ray reports usage over the network by default; never here.
 export RAY_USAGE_STATS_ENABLED := 0
 
-.PHONY: demo test test-main test-rllib docs docs-serve lint bench clean venv venv-rllib constraints
+.PHONY: demo test test-main test-rllib test-benchmarl docs docs-serve lint bench clean venv \
+	venv-rllib venv-benchmarl constraints
 
 venv: $(STAMP)
 
@@ -37,12 +42,23 @@ $(RLLIB_STAMP): pyproject.toml constraints-rllib.txt
 	$(RLLIB_PY) -m pip install --quiet -c constraints-rllib.txt -e ".[rllib]" pytest hypothesis
 	touch $(RLLIB_STAMP)
 
+venv-benchmarl: $(BENCHMARL_STAMP)
+
+# constraints-benchmarl.txt pins torchvision 0.28 (built for torch 2.13; 0.29 pulls a CUDA
+# torch 2.14), so it is not refreshed by `make constraints`.
+$(BENCHMARL_STAMP): pyproject.toml constraints-benchmarl.txt
+	test -x $(BENCHMARL_PY) || $(PYTHON) -m venv $(BENCHMARL_VENV)
+	$(BENCHMARL_PY) -m pip install --quiet --upgrade pip
+	$(BENCHMARL_PY) -m pip install --quiet torch==2.13.0
+	$(BENCHMARL_PY) -m pip install --quiet -c constraints-benchmarl.txt -e ".[benchmarl]" pytest
+	touch $(BENCHMARL_STAMP)
+
 demo: $(STAMP)
 	$(PY) -m baselines.run_gradient_policy --out out
 
-# The main suite, the documentation site (warnings are errors), then the RLlib smoke test in its
-# own venv.
-test: test-main docs test-rllib
+# The main suite, the documentation site (warnings are errors), then the RLlib and BenchMARL
+# smoke tests, each in its own venv.
+test: test-main docs test-rllib test-benchmarl
 
 # The quick loop: the main suite only (the slow soak tests are skipped; pytest -m slow runs them).
 test-main: $(STAMP)
@@ -61,6 +77,12 @@ docs-serve: $(STAMP)
 test-rllib: $(RLLIB_STAMP)
 	$(RLLIB_PY) -m pytest -q -p no:cacheprovider tests/test_rllib.py tests/test_env.py \
 	  tests/test_clients.py
+
+# MAPPO and IPPO for 2 iterations each on the BenchMARL task (batched simulator, one-hop and
+# multi-hop, and the ParallelEnv), and the TorchRL adapter under BenchMARL's torchrl 0.11.
+test-benchmarl: $(BENCHMARL_STAMP)
+	$(BENCHMARL_PY) -m pytest -q -p no:cacheprovider tests/test_benchmarl.py \
+	  tests/test_vector_adapters.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
@@ -89,4 +111,4 @@ constraints:
 	rm -rf .venv-refresh .venv-refresh-rllib
 
 clean:
-	rm -rf $(VENV) $(RLLIB_VENV) out site .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(RLLIB_VENV) $(BENCHMARL_VENV) out site .pytest_cache .ruff_cache

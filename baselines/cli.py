@@ -37,6 +37,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train-rllib": ("baselines.train_rllib",
                     "train multi-agent PPO with Ray RLlib, locally or on a cluster "
                     "(rllib extra; out/rllib/)"),
+    "train-benchmarl": ("baselines.train_benchmarl",
+                        "MAPPO or IPPO from BenchMARL on a scenario, batched or ParallelEnv "
+                        "(.venv-benchmarl; out/benchmarl/)"),
     "compare-approximations": ("baselines.compare_approximations",
                                "Table I and Fig. 5: the MI gradient approximations "
                                "(out/approximations/)"),
@@ -90,7 +93,7 @@ USER_ERRORS = (ValueError, OSError, ImportError)
 
 #: Optional packages -> the extra that installs them (for the hint of an ImportError).
 EXTRAS = {"stable_baselines3": "train", "torch": "train", "tensorboard": "tensorboard",
-          "ray": "rllib", "mkdocs": "docs"}
+          "ray": "rllib", "mkdocs": "docs", "benchmarl": "benchmarl"}
 
 
 def split_debug(argv: list[str]) -> tuple[list[str], bool]:

@@ -50,7 +50,8 @@ def test_unknown_subcommand_is_named(capsys):
     assert "unknown benchmark 'gpu'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("cmd", ["demo", "evaluate", "train-ppo", "train-rllib", "imitate",
+@pytest.mark.parametrize("cmd", ["demo", "evaluate", "train-ppo", "train-rllib", "train-benchmarl",
+                                 "imitate",
                                  "finetune-learned",
                                  "compare-approximations", "compare-refinement",
                                  "bench env", "bench filters", "bench information"])
@@ -92,6 +93,19 @@ def test_ray_commands_say_what_to_install_without_ray(tmp_path):
         train_rllib.main(["--quick", "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="--iterations must be >= 1"):
         train_rllib.main(["--iterations", "0"])
+
+
+def test_train_benchmarl_says_what_to_install_without_benchmarl(tmp_path):
+    import importlib.util
+
+    if importlib.util.find_spec("benchmarl") is not None:
+        pytest.skip("BenchMARL is installed here")
+    from baselines import train_benchmarl
+
+    with pytest.raises(SystemExit, match="needs BenchMARL"):
+        train_benchmarl.main(["--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="--iterations must be >= 1"):
+        train_benchmarl.main(["--iterations", "0"])
 
 
 def test_python_m_still_works():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 torch.set_num_threads(1)
@@ -30,6 +31,7 @@ def test_torchrl_specs_and_collector_across_episode_ends():
 
 
 def test_sb3_vecenv_ppo_learns_across_episode_ends():
+    pytest.importorskip("stable_baselines3")  # the train extra (absent from .venv-benchmarl)
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 

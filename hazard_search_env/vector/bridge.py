@@ -8,9 +8,9 @@
   failure notices by sender, then Alg. 1's exchange by sender and step; a replaced robot's log
   starts as a copy of the base station's, as its belief does).  Under ``comm_multihop`` the
   keys are the single env's, but within one step's exchange the order is by sender and step,
-  not the single env's order of the pairs and relay logs (the marginals do not depend on it).  The MI-gradient controller
-  (``agents.mi_gradient.MIGradientPolicy``) can then label states visited in the batched
-  simulator.
+  not the single env's order of the pairs and relay logs (the marginals do not depend on it).
+  The MI-gradient controller (``agents.mi_gradient.MIGradientPolicy``) can then label states
+  visited in the batched simulator.
 * the learned policy's inputs computed from the batched state directly live with the policy,
   in ``agents/learned/batched.py`` (the package never imports ``agents``).
 
