@@ -29,17 +29,53 @@ or ``hazard-search train-benchmarl --algorithm mappo --scenario paper --iteratio
 from __future__ import annotations
 
 import copy
+import enum
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from benchmarl.environments.common import Task, TaskClass
-from torchrl.data import Composite
-from torchrl.envs import EnvBase
-
-from baselines.train_benchmarl import ALGORITHMS, BACKENDS
 from hazard_search_env.core.config import HazardSearchConfig
 
-__all__ = ["ALGORITHMS", "BACKENDS", "HazardSearchClass", "HazardSearchTask", "experiment"]
+if TYPE_CHECKING:
+    from torchrl.data import Composite
+    from torchrl.envs import EnvBase
+
+__all__ = ["ALGORITHMS", "BACKENDS", "HAVE_BENCHMARL", "NEEDS", "HazardSearchClass",
+           "HazardSearchTask", "experiment"]
+
+BACKENDS = ("vector", "parallel")
+ALGORITHMS = ("mappo", "ippo")
+NEEDS = ("BenchMARL 1.5 (torchrl < 0.12) is not installed here: make venv-benchmarl builds "
+         ".venv-benchmarl (docs/integrations.md, BenchMARL)")
+
+try:
+    from benchmarl.environments.common import Task, TaskClass
+
+    HAVE_BENCHMARL = True
+except ImportError:  # the module still imports (and names what to install) without BenchMARL
+    HAVE_BENCHMARL = False
+
+    class TaskClass:  # type: ignore[no-redef]
+        """Stands in for BenchMARL's ``TaskClass``: constructing a task raises."""
+
+        def __init__(self, name: str, config: dict | None) -> None:
+            raise ImportError(NEEDS)
+
+    class Task(enum.Enum):  # type: ignore[no-redef]
+        """Stands in for BenchMARL's ``Task`` enum (members numbered as it numbers them)."""
+
+        def __new__(cls, *args):
+            obj = object.__new__(cls)
+            obj._value_ = len(cls.__members__) + 1
+            return obj
+
+        @staticmethod
+        def associated_class():
+            raise NotImplementedError
+
+        def get_task(self, config: dict | None = None):
+            if config is None:
+                return self.get_from_yaml()
+            return self.associated_class()(name=self.name, config=config)
 
 
 
@@ -165,6 +201,8 @@ def experiment(algorithm: str, task: TaskClass, *, seed: int = 0, iterations: in
                loggers: list[str] | None = None, callbacks: list | None = None):
     """A BenchMARL ``Experiment`` of ``algorithm`` (``mappo`` or ``ippo``) on ``task`` with an
     MLP, BenchMARL's default hyperparameters but the sizes given."""
+    if not HAVE_BENCHMARL:
+        raise ImportError(NEEDS)
     from benchmarl.algorithms import IppoConfig, MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig

@@ -10,8 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-ALGORITHMS = ("mappo", "ippo")
-BACKENDS = ("vector", "parallel")
+from baselines.benchmarl_task import ALGORITHMS, BACKENDS, HAVE_BENCHMARL
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,12 +39,11 @@ def main(argv: list[str] | None = None):
     a = build_parser().parse_args(argv)
     if a.iterations < 1:
         raise SystemExit(f"--iterations must be >= 1, got {a.iterations}")
-    try:
-        from baselines.benchmarl_task import HazardSearchTask, experiment
-    except ImportError as err:
+    if not HAVE_BENCHMARL:
         raise SystemExit("train-benchmarl needs BenchMARL 1.5 (torchrl < 0.12): make "
                          "venv-benchmarl, then .venv-benchmarl/bin/hazard-search "
-                         "train-benchmarl ...") from err
+                         "train-benchmarl ...")
+    from baselines.benchmarl_task import HazardSearchTask, experiment
     fields: dict = {"backend": a.backend}
     if a.max_cycles is not None:
         fields["max_cycles"] = a.max_cycles

@@ -106,6 +106,10 @@ def test_train_benchmarl_says_what_to_install_without_benchmarl(tmp_path):
         train_benchmarl.main(["--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="--iterations must be >= 1"):
         train_benchmarl.main(["--iterations", "0"])
+    from baselines.benchmarl_task import HazardSearchTask
+
+    with pytest.raises(ImportError, match="make venv-benchmarl"):  # the module imports
+        HazardSearchTask.PAPER.get_task()
 
 
 def test_python_m_still_works():

@@ -359,25 +359,25 @@ class VecHazardSearchEnv:
         """Model rows of every delivered reading: a reading of this step from the rows of the
         reward (the same position, computed once), an older one (a backlog) from one
         evaluation per distinct reading, however many nodes it reaches."""
-        tr, hr = self._reading_rows(d.env, d.sender, d.step, [(self.spec.target, trow),
-                                                              (self.spec.hazard, hrow)])
+        tr, hr = self._reading_rows(d.env, d.sender, d.step,
+                                    [(self.spec.target, self._tpat, trow),
+                                     (self.spec.hazard, self._hpat, hrow)])
         return tr, hr
 
     def _reading_rows(self, env: torch.Tensor, sender: torch.Tensor, step: torch.Tensor,
                       grids: list) -> list[Rows]:
-        """Rows on each ``(grid, this step's rows)`` of ``grids`` of the readings ``(env,
-        sender, step)``: this step's from the given rows, older ones from ``log_q``."""
+        """Rows on each ``(grid, pattern, this step's rows)`` of ``grids`` of the readings
+        ``(env, sender, step)``: this step's from the given rows, older ones from ``log_q``."""
         E, N, L = self.num_envs, self.n_robots, self.spec.max_cycles
-        pats = {id(self.spec.target): self._tpat, id(self.spec.hazard): self._hpat}
         src = env * N + sender
         back = step != self.t[env]
-        tabs = [[_flat(rows)] for _, rows in grids]
+        tabs = [[_flat(rows)] for _, _, rows in grids]
         if bool(back.any()):
             key = src[back] * L + (step[back] - 1)
             uk, inv = torch.unique(key, return_inverse=True)
             pos = self.log_q.view(E * N * L, 2)[uk]
-            for (grid, _), tab in zip(grids, tabs, strict=True):
-                tab.append(self._rows(grid, pos, pats[id(grid)]))
+            for (grid, pattern, _), tab in zip(grids, tabs, strict=True):
+                tab.append(self._rows(grid, pos, pattern))
             src = src.clone()
             src[back] = E * N + inv
         return [_take(tab, src) for tab in tabs]
@@ -408,7 +408,7 @@ class VecHazardSearchEnv:
         quiet_update(Rf, self._scratch_h, d.node, hr.cells, hr.values)
         if d.notice_env.numel():
             (nr,) = self._reading_rows(d.notice_env, d.notice_sender, d.notice_step,
-                                       [(spec.hazard, hrow)])
+                                       [(spec.hazard, self._hpat, hrow)])
             event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
                          1.0 - c.p_f)
         quiet = ~zz
