@@ -104,6 +104,7 @@ def _ci(x: np.ndarray) -> float:
 
 
 def main(argv: list[str] | None = None) -> dict:
+    args = build_parser().parse_args(argv)  # --help needs no training extra
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure
@@ -112,7 +113,6 @@ def main(argv: list[str] | None = None) -> dict:
     from agents.learned.rl import add_clone_term, init_from, policy_kwargs_for, to_net
     from agents.learned.vec_rl import LearnedFeatureVecEnv, evaluate_net
 
-    args = build_parser().parse_args(argv)
     check_seed("--seed", args.seed, args.scenario)
     check_seed("--eval-seed", args.eval_seed, args.scenario)
     if args.eval_seed == args.seed:
