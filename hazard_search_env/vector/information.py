@@ -177,8 +177,9 @@ def _mb_moments(q: torch.Tensor, pm: torch.Tensor, lg: torch.Tensor, h: torch.Te
     ``h (R,)``.  ``e^{-i k h lg} = v^j u^l`` (``k = 8 j + l``) with ``u = e^{-i h lg}``,
     ``v = u^8``, both by repeated multiplication, as
     :func:`.factored.information._moments_arith` does (relative rounding ``<= 16 eps``, no
-    complex exponential per node); the products ``v^j u^l`` are formed inside the fused
-    ``q + (pm v^j) u^l``."""
+    complex exponential per node); the factors are ``(pm v^j) u^l`` (one broadcast complex
+    product) plus the real ``q`` added to their real part in place (a complex ``addcmul``
+    with broadcasting takes no vectorized path in torch: ~20 ns per entry against ~2)."""
     ang = h[:, None] * lg
     u = _complex(torch.cos(ang), -torch.sin(ang))
     lo = [torch.ones_like(u), u]
@@ -189,10 +190,11 @@ def _mb_moments(q: torch.Tensor, pm: torch.Tensor, lg: torch.Tensor, h: torch.Te
     hi = [torch.ones_like(u), v]
     for _ in range(n_hi - 2):
         hi.append(hi[-1] * v)
-    cq = q.to(u.dtype)
-    pm_hi = torch.stack(hi[:n_hi], dim=1) * pm.to(u.dtype)[:, None, :]  # (R, n_hi, W)
+    pm_hi = torch.stack(hi[:n_hi], dim=1)  # (R, n_hi, W)
+    torch.view_as_real(pm_hi).mul_(pm[:, None, :, None])
     lo_t = torch.stack(lo, dim=1)  # (R, 8, W)
-    f = torch.addcmul(cq[:, None, None, :], pm_hi[:, :, None, :], lo_t[:, None, :, :])
+    f = pm_hi[:, :, None, :] * lo_t[:, None, :, :]
+    torch.view_as_real(f)[..., 0].add_(q[:, None, None, :])
     return torch.prod(f, dim=-1).reshape(q.shape[0], n_hi * 8)[:, :n]
 
 
