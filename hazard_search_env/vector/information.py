@@ -67,8 +67,13 @@ class InformationRule:
         self.wr_int = torch.as_tensor(wr_int, **f)
         self.t = torch.as_tensor(t[keep_t], **f)
         self.wr_t = torch.as_tensor(wr_t[keep_t], **f)
-        self.y = torch.as_tensor(quad.AP_Y[keep_y], **f)
-        self.wc_y = torch.as_tensor(wc_y[keep_y], **cf)
+        # the y nodes in _y_plan's order: cos/sin for the first y_direct, the others from
+        # those by one complex product each with e^{i y_shift lg}
+        y_shift, order, self.y_stages = _y_plan(quad.AP_Y[keep_y])
+        self.y_shift = y_shift
+        self.y_direct = len(order) - sum(b - a for a, b, _, _ in self.y_stages)
+        self.y = torch.as_tensor(quad.AP_Y[keep_y][order], **f)
+        self.wc_y = torch.as_tensor(wc_y[keep_y][order], **cf)
         # the longest Mellin-Barnes rule any robot can need: lambda <= c (1 - p_f) / p_f
         l_bound = max(math.log(c * (1.0 - p_f) / p_f), 0.0) + 1.0 if p_f > 0 else 60.0
         p_big = max(8.0 * np.pi, l_bound + 22.0)
@@ -198,23 +203,96 @@ def _mb_moments(q: torch.Tensor, pm: torch.Tensor, lg: torch.Tensor, h: torch.Te
     return torch.prod(f, dim=-1).reshape(q.shape[0], n_hi * 8)[:, :n]
 
 
-def _y_moments(q: torch.Tensor, pz: torch.Tensor, ylg: torch.Tensor) -> torch.Tensor:
-    """``prod_j (q_j + pz_j e^{i ylg_j})`` for ``ylg (R, S, W)``: ``(R, S)``, the complex
-    factors written straight into a complex buffer's real view (no complex ``z`` first)."""
-    R, S, W = ylg.shape
-    dt = torch.complex128 if ylg.dtype == torch.float64 else torch.complex64
-    f = torch.empty((R, S, W), dtype=dt, device=ylg.device)
-    v = torch.view_as_real(f)
-    torch.addcmul(q[:, None, :], pz[:, None, :], torch.cos(ylg), out=v[..., 0])
-    torch.mul(pz[:, None, :], torch.sin(ylg), out=v[..., 1])
-    return torch.prod(f, dim=-1)
+def _y_plan(y: np.ndarray) -> tuple[float, np.ndarray, list]:
+    """How to get every ``e^{i y_k lg}`` of the Abel-Plana ``y`` nodes with few cos/sin.
+
+    The nodes are Gauss-Legendre panels, symmetric (``y_k + y_{n-1-k}`` the same for a panel)
+    and shifted copies of each other (``[1.5, 3]`` is ``[0, 1.5] + 1.5``): with ``C`` the most
+    common pairwise sum or difference of nodes (1.5 for the presets), a node ``C - y_j`` is
+    ``e^{iC lg} conj(e^{i y_j lg})`` and ``C + y_j`` is ``e^{iC lg} e^{i y_j lg}``, one complex
+    product instead of a cos and a sin (the identities hold to an ulp of the nodes: the phase
+    differs from the direct one by ``|lg| ulp(y)``, as the direct ``y lg`` is rounded anyway).
+
+    Returns ``C``, the node order (direct ones first) and the stages after them, each a list
+    of ``(start, stop, source positions, conj)`` in that order.
+    """
+    n = len(y)
+    tol = 8.0 * np.finfo(np.float64).eps * max(float(np.abs(y).max()), 1.0)
+    cand: dict[float, int] = {}
+    for i in range(n):
+        for j in range(i + 1, n):
+            for v in (y[i] + y[j], y[j] - y[i]):
+                key = round(float(v), 12)
+                cand[key] = cand.get(key, 0) + 1
+    if not cand:
+        return 0.0, np.arange(n), []
+    C = max(cand, key=lambda k: (cand[k], -k))
+    stage = np.full(n, -1)
+    src = np.full(n, -1)
+    conj = np.zeros(n, dtype=bool)
+    for i in np.argsort(y, kind="stable"):
+        for j in np.nonzero(stage >= 0)[0]:
+            for cj, target in ((True, C - y[j]), (False, C + y[j])):
+                if abs(y[i] - target) <= tol:
+                    stage[i], src[i], conj[i] = stage[j] + 1, j, cj
+                    break
+            if stage[i] >= 0:
+                break
+        if stage[i] < 0:
+            stage[i] = 0
+    order = []
+    groups = []
+    for s in range(int(stage.max()) + 1):
+        for cj in ((False,) if s == 0 else (True, False)):
+            members = [i for i in range(n) if stage[i] == s and (s == 0 or conj[i] == cj)]
+            if members:
+                groups.append((s, cj, members))
+                order += members
+    pos = {node: k for k, node in enumerate(order)}
+    stages = []
+    for s, cj, members in groups:
+        if s == 0:
+            continue
+        start = pos[members[0]]
+        stages.append((start, start + len(members), [pos[int(src[i])] for i in members], cj))
+    return float(C), np.array(order), stages
 
 
-def _cond_entropy(rule: InformationRule, p, lg, w, h_row, w_row, P_row):
-    """``H[z_i | X]`` per row (the factored belief's conditional entropy, ``_cond_entropy`` of
-    :mod:`~hazard_search_env.beliefs.factored.information`, without gradients); ``h_row,
-    w_row, P_row`` the row's Mellin-Barnes spacing, weights and alias period."""
-    c = rule.c
+def _y_moments(rule: InformationRule, q: torch.Tensor, pz: torch.Tensor,
+               lg: torch.Tensor) -> torch.Tensor:
+    """``prod_j (q_j + pz_j e^{i y_k lg_j})`` for ``q, pz, lg (R, W)``: ``(R, S)``, the nodes in
+    the order of ``rule.y`` (:func:`_y_plan`'s: direct cos/sin first, then the derived ones);
+    the complex factors written straight into a complex buffer's real view."""
+    R, W = lg.shape
+    S, D = rule.y.shape[0], rule.y_direct
+    dt = torch.complex128 if lg.dtype == torch.float64 else torch.complex64
+    # nodes outermost: every stage reads and writes whole contiguous (R, W) planes
+    e = torch.empty((S, R, W), dtype=dt, device=lg.device)
+    v = torch.view_as_real(e)
+    ang = rule.y[:D, None, None] * lg
+    v[:D, ..., 0] = torch.cos(ang)
+    v[:D, ..., 1] = torch.sin(ang)
+    if rule.y_stages:
+        ac = rule.y_shift * lg
+        es = _complex(torch.cos(ac), torch.sin(ac))
+        for start, stop, src, cj in rule.y_stages:
+            s = e[src[0]:src[0] + len(src)] if _run(src) else e[src]
+            torch.mul(torch.conj_physical(s) if cj else s, es, out=e[start:stop])
+    e.mul_(pz)
+    v[..., 0].add_(q)
+    return torch.prod(e, dim=-1).transpose(0, 1)
+
+
+def _run(idx: list) -> bool:
+    """Whether ``idx`` is a run of consecutive increasing integers."""
+    return all(b == a + 1 for a, b in zip(idx, idx[1:], strict=False))
+
+
+def _block_moments(rule: InformationRule, p: torch.Tensor, lg: torch.Tensor,
+                   h_row: torch.Tensor, n_mb: int) -> tuple[torch.Tensor, ...]:
+    """The moments of rows ``p, lg (R, W)`` (``h_row (R,)`` their Mellin-Barnes spacing):
+    ``e_int (R, 8)``, ``e_t (R, T)``, ``e_y (R, Y)`` (complex), ``e_mb (R, n_mb)`` (complex)
+    and ``E[a log a] (R,)``, the only parts of the reward with a window axis."""
     b = torch.exp(lg)
     q = 1.0 - p
     # real exponents: 1..8 by repeated multiplication of (1 - mu), then the Abel-Plana nodes t
@@ -225,9 +303,21 @@ def _cond_entropy(rule: InformationRule, p, lg, w, h_row, w_row, P_row):
     e_t = torch.prod(_affine(q, p, torch.exp(rule.t[None, :, None] * lg[:, None, :])), dim=-1)
     # complex exponents: 8 + i y (Abel-Plana, imaginary part), and the Mellin-Barnes nodes
     # -s_k: (1 - mu)^{-s} = (1 - mu)^{1 + sigma} e^{-i tau_k log(1 - mu)}
-    e_y = _y_moments(q, p * powers[-1], rule.y[None, :, None] * lg[:, None, :])
+    e_y = _y_moments(rule, q, p * powers[-1], lg)
     mag = torch.exp((1.0 + quad.MB_SIGMA) * lg)
-    e_mb = _mb_moments(q, p * mag, lg, h_row, w_row.shape[1])
+    e_mb = _mb_moments(q, p * mag, lg, h_row, n_mb)
+    f1 = q + p * b
+    ealog = torch.prod(f1, dim=-1) * (p * b * lg / f1).sum(-1)
+    return e_int, e_t, e_y, e_mb, ealog
+
+
+def _cond_entropy(rule: InformationRule, moments, w, h_row, w_row, P_row):
+    """``H[z_i | X]`` per row (the factored belief's conditional entropy, ``_cond_entropy`` of
+    :mod:`~hazard_search_env.beliefs.factored.information`, without gradients) from the rows'
+    :func:`_block_moments`; ``h_row, w_row, P_row`` the row's Mellin-Barnes spacing, weights
+    and alias period."""
+    e_int, e_t, e_y, e_mb, ealog = moments
+    c = rule.c
     q0 = 1.0 - w
     kappa = w * c
     small = q0 < fm.Q0_FLOOR
@@ -236,12 +326,10 @@ def _cond_entropy(rule: InformationRule, p, lg, w, h_row, w_row, P_row):
     q0s = torch.where(small, one, q0)
     lam = torch.where(small | dead, one, kappa / q0s)
     L = torch.log(lam)
-    k = torch.arange(w_row.shape[1], device=p.device, dtype=p.dtype)
+    k = torch.arange(w_row.shape[1], device=w.device, dtype=w.dtype)
     s_rows = torch.complex(torch.full_like(w_row.real, -1.0 - quad.MB_SIGMA),
                            k[None, :] * h_row[:, None])
     wmb = w_row * torch.exp(-s_rows * L[:, None])
-    f1 = q + p * b
-    ealog = torch.prod(f1, dim=-1) * (p * b * lg / f1).sum(-1)
     e1 = e_int[:, 0]
     S = e_int @ rule.wr_int + e_t @ rule.wr_t + (e_y @ rule.wc_y).real
     sg = quad.MB_SIGMA
@@ -263,6 +351,46 @@ def _cond_entropy(rule: InformationRule, p, lg, w, h_row, w_row, P_row):
     return torch.where(dead, torch.zeros_like(H), H + torch.where(small, h_lim, h_fail))
 
 
+#: Beyond one block, rows are cut to their own number of seen cells rounded up to a multiple
+#: of this instead of the longest row's (paper: 36 seen cells on average, 64 at most).
+WIDTH_STEP = 8
+
+
+def _moments(rule: InformationRule, p: torch.Tensor, lg: torch.Tensor, count: torch.Tensor,
+             h_row: torch.Tensor, n_mb: int) -> tuple[torch.Tensor, ...]:
+    """:func:`_block_moments` of every row of ``p, lg (R, W)`` (seen cells first, ``count
+    (R,)`` of them), the rows grouped by their width (``count`` rounded up to
+    :data:`WIDTH_STEP`) and each group in blocks of :func:`row_chunk` rows (one host read of
+    the group sizes); rows that fit one block stay one block of width ``W``."""
+    R, W = p.shape
+    width = torch.clamp(-(-count // WIDTH_STEP) * WIDTH_STEP, min=1, max=W)
+    if row_chunk(W) >= R or bool((width == W).all()):
+        groups = [(None, W, R)]
+    else:
+        perm = torch.argsort(width, stable=True)
+        ws, n = torch.unique_consecutive(width[perm], return_counts=True)
+        groups = [(perm, wd, m) for wd, m in zip(ws.tolist(), n.tolist(), strict=True)]
+    parts = []
+    start = 0
+    for perm, wd, m in groups:
+        ch = row_chunk(wd)
+        for i in range(start, start + m, ch):
+            j = min(i + ch, start + m)
+            if perm is None:
+                pb, lb, hb = p[i:j, :wd], lg[i:j, :wd], h_row[i:j]
+            else:
+                rows = perm[i:j]
+                pb, lb, hb = p[rows, :wd], lg[rows, :wd], h_row[rows]
+            parts.append(_block_moments(rule, pb, lb, hb, n_mb))
+        start += m
+    out = tuple(torch.cat(x) if len(parts) > 1 else x[0] for x in zip(*parts, strict=True))
+    if groups[0][0] is None:
+        return out
+    inv = torch.empty_like(groups[0][0])
+    inv[groups[0][0]] = torch.arange(R, device=p.device)
+    return tuple(x[inv] for x in out)
+
+
 def reading_information(rule: InformationRule, p: torch.Tensor, mu: torch.Tensor,
                         r: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
     """``I[X; z_i]`` for ``p, mu (E, N, W)`` (target window occupancies and ``mu`` of eq. 8,
@@ -270,9 +398,10 @@ def reading_information(rule: InformationRule, p: torch.Tensor, mu: torch.Tensor
     E, N, W = p.shape
     c = rule.c
     # only the cells a reading sees matter (a factor 1 otherwise): keep those, cut to the
-    # longest row (one host read of that length)
+    # longest row (one host read of that length); each row's moments then on its own width
     nz = mu > 0.0
-    k = max(int(nz.sum(dim=-1).max()), 1) if nz.numel() else 1
+    count = nz.sum(dim=-1)
+    k = max(int(count.max()), 1) if nz.numel() else 1
     if k < W:
         order = torch.argsort((~nz).to(torch.int8), dim=-1, stable=True)[..., :k]
         p, mu = torch.gather(p, -1, order), torch.gather(mu, -1, order)
@@ -290,11 +419,8 @@ def reading_information(rule: InformationRule, p: torch.Tensor, mu: torch.Tensor
     w_r = w_mb.repeat_interleave(N, dim=0)
     P_r = P.repeat_interleave(N)
     pf, lgf, wf = p.reshape(E * N, W), lg.reshape(E * N, W), w.reshape(E * N)
-    ch = row_chunk(W)
-    hcond = torch.cat([
-        _cond_entropy(rule, pf[i:i + ch], lgf[i:i + ch], wf[i:i + ch], h_r[i:i + ch],
-                      w_r[i:i + ch], P_r[i:i + ch])
-        for i in range(0, E * N, ch)]).reshape(E, N)
+    moments = _moments(rule, pf, lgf, count.reshape(E * N), h_r, w_r.shape[1])
+    hcond = _cond_entropy(rule, moments, wf, h_r, w_r, P_r).reshape(E, N)
     e1 = torch.prod(1.0 - p * mu, dim=-1)
     p1 = w * (1.0 - c * e1)
     return torch.clamp(-(_xlogx(p1) + _xlogx(1.0 - p1)) - hcond, min=0.0)
