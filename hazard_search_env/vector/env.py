@@ -41,7 +41,11 @@ from hazard_search_env.vector.random import PURPOSE, uniform
 from hazard_search_env.vector.rows import Rows, local_rows
 from hazard_search_env.vector.spec import VecSpec
 from hazard_search_env.vector.truth import draw_truth, sense, starts
-from hazard_search_env.vector.update import event_update, quiet_update
+from hazard_search_env.vector.update import (
+    event_update,
+    quiet_update,
+    quiet_update_by_readings,
+)
 
 __all__ = ["VecHazardSearchEnv", "make_vec"]
 
@@ -76,6 +80,12 @@ def _flat(rows: Rows) -> Rows:
     w = rows.cells.shape[-1]
     return Rows(rows.ix0.reshape(-1), rows.iy0.reshape(-1), rows.cells.reshape(-1, w),
                 rows.values.reshape(-1, w))
+
+
+def _cat(tables: list[Rows]) -> Rows:
+    """The rows of ``tables`` one after the other."""
+    return Rows(*(torch.cat([getattr(r, f) for r in tables]) for f in
+                  ("ix0", "iy0", "cells", "values")))
 
 
 def _take(tables: list[Rows], idx: torch.Tensor) -> Rows:
@@ -344,23 +354,43 @@ class VecHazardSearchEnv:
     def _window(belief: torch.Tensor, rows) -> torch.Tensor:
         return torch.gather(belief, 2, rows.cells.clamp(min=0))
 
-    def _delivered_rows(self, d, trow: Rows, hrow: Rows) -> tuple[Rows, Rows]:
-        """Model rows of every delivered reading: a reading of this step from the rows of the
-        reward (the same position, computed once), an older one (a backlog) from one
-        evaluation per distinct reading, however many nodes it reaches."""
+    def _delivered_rows(self, d, trow: Rows, hrow: Rows):
+        """Model rows of every delivered reading, as tables of distinct readings and the
+        table row of each delivery: a reading of this step from the rows of the reward (the
+        same position, computed once), an older one (a backlog) from one evaluation per
+        distinct reading, however many nodes it reaches.
+
+        Returns the target and hazard tables (:class:`Rows`), ``src (K,)`` the table row of
+        each delivery, ``local`` each table row's index among its environment's readings
+        (this step's: the sender; backlogs after them), ``env_r`` each table row's
+        environment and ``R_e`` the most readings of an environment."""
         E, N, L = self.num_envs, self.n_robots, self.spec.max_cycles
         src = d.env * N + d.sender
         back = d.step != self.t[d.env]
-        tabs_t, tabs_h = [_flat(trow)], [_flat(hrow)]
+        tab_t, tab_h = _flat(trow), _flat(hrow)
+        rows = torch.arange(E * N, device=self.device)
+        local = rows % N
+        env_r = torch.div(rows, N, rounding_mode="floor")
+        n_local = N
         if bool(back.any()):
             key = src[back] * L + (d.step[back] - 1)
             uk, inv = torch.unique(key, return_inverse=True)
             pos = self.log_q.view(E * N * L, 2)[uk]
-            tabs_t.append(self._rows(self.spec.target, pos, self._tpat))
-            tabs_h.append(self._rows(self.spec.hazard, pos, self._hpat))
+            tab_t = _cat([tab_t, self._rows(self.spec.target, pos, self._tpat)])
+            tab_h = _cat([tab_h, self._rows(self.spec.hazard, pos, self._hpat)])
             src = src.clone()
             src[back] = E * N + inv
-        return _take(tabs_t, src), _take(tabs_h, src)
+            # backlog readings sorted by (env, sender, step): their rank within the env
+            env_k = torch.div(uk, N * L, rounding_mode="floor")
+            new_env = torch.ones_like(env_k, dtype=torch.bool)
+            new_env[1:] = env_k[1:] != env_k[:-1]
+            ar = torch.arange(uk.numel(), device=self.device)
+            first = torch.cummax(torch.where(new_env, ar, torch.zeros_like(ar)), 0).values
+            rank = ar - first
+            local = torch.cat([local, N + rank])
+            env_r = torch.cat([env_r, env_k])
+            n_local = N + int(rank.max()) + 1
+        return tab_t, tab_h, src, env_r, local, n_local
 
     def _record_arrivals(self, d, t: torch.Tensor) -> None:
         """``arrived`` of this step's deliveries and notices (in the single env's batch order:
@@ -381,18 +411,41 @@ class VecHazardSearchEnv:
         zz = self.log_z[d.env, d.sender, d.step - 1]
         Pf = self.P.view(-1, spec.target.n_cells)
         Rf = self.R.view(-1, spec.hazard.n_cells)
-        tr, hr = self._delivered_rows(d, trow, hrow)
+        tabs = self._delivered_rows(d, trow, hrow)
+        tab_t, tab_h, src = tabs[:3]
+        readings = tabs[2:]
         # hazards: every delivered reading is a no-event (f = 0); notices are events (the
         # failure site is this step's position: the reward's rows)
-        quiet_update(Rf, self._scratch_h, d.node, hr.cells, hr.values)
+        self._quiet(Rf, self._scratch_h, spec.hazard, d, tab_h, readings, None)
         if d.notice_env.numel():
             nr = _take([_flat(hrow)], d.notice_env * N + d.notice_sender)
             event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
                          1.0 - c.p_f)
-        quiet = ~zz
-        quiet_update(Pf, self._scratch_t, d.node[quiet], tr.cells[quiet], tr.values[quiet])
-        event_update(Pf, spec.target, d.node[zz], tr.ix0[zz], tr.iy0[zz], tr.cells[zz],
-                     tr.values[zz], 1.0 - c.p_fp)
+        # the detections masked out rather than compacted (no copy of the quiet rows)
+        self._quiet(Pf, self._scratch_t, spec.target, d, tab_t, readings, ~zz)
+        tr = _take([tab_t], src[zz])
+        event_update(Pf, spec.target, d.node[zz], tr.ix0, tr.iy0, tr.cells, tr.values,
+                     1.0 - c.p_fp)
+
+    def _quiet(self, belief, scratch, grid, d, tab: Rows, readings, mask) -> None:
+        """The no-event update of ``belief`` (flat ``(nodes, m)``) by the deliveries ``d``
+        (those of ``mask``): by readings (:func:`.update.quiet_update_by_readings`, one
+        ``log1p`` per reading and a batched product with the deliveries) where the
+        environments' reading-by-cell tables are no larger than the deliveries' windows and
+        the model stays below 1 (finite logs), else per delivery."""
+        src, env_r, local, n_local = readings
+        E, M = self.num_envs, self.n_robots + 1
+        K, w = src.numel(), tab.cells.shape[-1]
+        if K == 0:
+            return
+        if grid.peak < 1.0 and E * n_local * grid.n_cells <= K * w:
+            quiet_update_by_readings(belief.view(E, M, grid.n_cells), env_r, local, n_local,
+                                     tab.cells, tab.values, d.env, d.node - d.env * M,
+                                     src, mask)
+            return
+        logs = torch.log1p(-tab.values)[src]
+        tr = _take([tab], src)
+        quiet_update(belief, scratch, d.node, tr.cells, tr.values, mask=mask, logs=logs)
 
     def _replace(self, failed: torch.Tensor) -> None:
         N = self.n_robots

@@ -18,29 +18,36 @@ import torch
 from hazard_search_env.beliefs.factored.belief import EVENT_GROUP
 from hazard_search_env.vector.spec import GridSpec
 
-__all__ = ["quiet_update", "event_update"]
+__all__ = ["quiet_update", "quiet_update_by_readings", "event_update"]
 
 
 def quiet_update(belief: torch.Tensor, scratch: torch.Tensor, node: torch.Tensor,
-                 cells: torch.Tensor, values: torch.Tensor) -> None:
+                 cells: torch.Tensor, values: torch.Tensor, mask: torch.Tensor | None = None,
+                 logs: torch.Tensor | None = None) -> None:
     """Apply no-event readings in place: reading ``k`` of node ``node[k]`` with window
-    ``cells[k]`` (``-1`` outside) and values ``values[k]``.
+    ``cells[k]`` (``-1`` outside) and values ``values[k]``, only where ``mask[k]`` (all if
+    ``None``); ``logs`` optionally ``log1p(-values)`` already (where ``values > 0``; computed
+    once per reading by the caller instead of once per delivery).
 
     ``belief`` is ``(nodes, m)``; ``scratch`` a zero ``(nodes * m + 1,)`` buffer (the last
-    slot takes the window entries outside the grid or with ``v = 0``), left zero.  The sums of
-    ``log1p(-v)`` are one ``index_add_`` in reading order either way; they are then applied
-    densely (every cell, keeping the untouched ones as they are) when the beliefs have fewer
-    cells than the readings have window entries, else at the touched entries only.  Both give
-    the same bits.
+    slot takes the window entries outside the grid, with ``v = 0`` or masked out), left zero.
+    The sums of ``log1p(-v)`` are one ``index_add_`` in reading order either way; they are
+    then applied densely (every cell, keeping the untouched ones as they are) when the beliefs
+    have fewer cells than the readings have window entries, else at the touched entries only.
+    Both give the same bits.
     """
     if node.numel() == 0:
         return
     n_nodes, m = belief.shape
     dummy = n_nodes * m
     ok = (cells >= 0) & (values > 0.0)
+    if mask is not None:
+        ok &= mask[:, None]
+    if logs is None:
+        logs = torch.log1p(-values)
     if belief.numel() <= ok.numel():
         flat = torch.where(ok, node[:, None] * m + cells, torch.full_like(cells, dummy))
-        lv = torch.where(ok, torch.log1p(-values), torch.zeros_like(values))
+        lv = torch.where(ok, logs, torch.zeros_like(values))
         scratch.index_add_(0, flat.reshape(-1), lv.reshape(-1))
         s = scratch[:dummy].view(n_nodes, m)
         b = torch.exp(s)
@@ -49,12 +56,42 @@ def quiet_update(belief: torch.Tensor, scratch: torch.Tensor, node: torch.Tensor
         scratch.zero_()
         return
     flat = (node[:, None] * m + cells)[ok]
-    scratch.index_add_(0, flat, torch.log1p(-values[ok]))
+    scratch.index_add_(0, flat, logs[ok])
     b = torch.exp(scratch[flat])
     view = belief.view(-1)
     pj = view[flat]
     view[flat] = pj * b / (1.0 - pj + pj * b)
     scratch[flat] = 0.0
+
+
+def quiet_update_by_readings(belief: torch.Tensor, env_r: torch.Tensor, local: torch.Tensor,
+                             n_local: int, cells: torch.Tensor, values: torch.Tensor,
+                             env: torch.Tensor, node: torch.Tensor, src: torch.Tensor,
+                             mask: torch.Tensor | None) -> None:
+    """:func:`quiet_update` from a table of distinct readings: reading ``r`` of environment
+    ``env_r[r]`` (its ``local[r]``-th, ``< n_local``) with window ``cells[r]``, ``values[r]``
+    (all ``< 1``); delivery ``k`` brings reading ``src[k]`` to node ``node[k]`` of ``env[k]``
+    (where ``mask[k]``, all if ``None``; a node gets a reading at most once).  ``belief`` is
+    ``(E, M, m)``.
+
+    The sums of ``log1p(-v)`` per node and cell are ``A_e @ L_e`` per environment (``A``
+    the 0/1 deliveries ``(M, n_local)``, ``L`` the readings' logs on the whole grid ``(n_local,
+    m)``): one ``log1p`` per reading instead of per delivery and no scatter per window entry
+    of every delivery; the rest is :func:`quiet_update`'s dense update (cells no reading
+    touches keep their bits: their sum is an exact 0)."""
+    E, M, m = belief.shape
+    ok = (cells >= 0) & (values > 0.0)
+    lv = torch.where(ok, torch.log1p(-values), torch.zeros_like(values))
+    col = torch.where(ok, cells, torch.full_like(cells, m))  # off-grid or v = 0: spare column
+    logs = torch.zeros((E, n_local, m + 1), dtype=belief.dtype, device=belief.device)
+    logs[env_r[:, None], local[:, None], col] = lv  # a window's cells are distinct
+    a = torch.zeros((E, M, n_local), dtype=belief.dtype, device=belief.device)
+    one = torch.ones_like(src, dtype=belief.dtype) if mask is None else mask.to(belief.dtype)
+    a[env, node, local[src]] = one
+    s = torch.bmm(a, logs[..., :m])
+    b = torch.exp(s)
+    new = belief * b / (1.0 - belief + belief * b)
+    belief.copy_(torch.where(s != 0.0, new, belief))
 
 
 _SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 << g)],
