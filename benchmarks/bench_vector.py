@@ -88,11 +88,11 @@ class VmasCase:
         return float("nan")
 
 
-#: The phases of a step: (label, module file suffix, function name).
+#: The phases of a step: (label, module file suffix, function name or names).
 PHASES = (
     ("reward (information.reading_information)", "vector/information.py", "reading_information"),
     ("model rows (rows.local_rows)", "vector/rows.py", "local_rows"),
-    ("incorporate: quiet update", "vector/update.py", "quiet_update"),
+    ("incorporate: quiet update", "vector/update.py", ("quiet_update", "quiet_update_by_readings")),
     ("incorporate: event update", "vector/update.py", "event_update"),
     ("observe (rasters)", "vector/observe.py", "observe"),
     ("communicate (comms.route)", "vector/comms.py", "route"),
@@ -124,7 +124,8 @@ def profile(spec: str, steps: int) -> None:
         print(f"{case.name}: {1000 * total / steps:.1f} ms per step (CPU, under cProfile), "
               f"{case.E * steps / total:.0f} env-steps/s")
         for label, path, fn in PHASES:
-            cum = sum(v[3] for k, v in st.items() if k[0].endswith(path) and k[2] == fn)
+            names = (fn,) if isinstance(fn, str) else fn
+            cum = sum(v[3] for k, v in st.items() if k[0].endswith(path) and k[2] in names)
             print(f"  {label:44s} {100 * cum / total:5.1f}%")
 
 
