@@ -227,3 +227,16 @@ def test_paired_comparison_against_a_hand_computation(tmp_path):
     assert res["decision_speedup"] == pytest.approx(20.0)
     with pytest.raises(ValueError, match="no rows of policy 'y'"):
         paired.paired(rows, "y", "ref")
+
+
+def test_shipped_rl_model_loads_and_records_its_stages():
+    import json
+    from pathlib import Path
+
+    pol = LearnedPolicy.load("models/rl_paper")
+    meta = json.loads(Path("models/rl_paper/meta.json").read_text())
+    assert [s["stage"] for s in meta["stages"]][1] == "rl"
+    assert meta["stages"][1]["agent_steps"] == 5_734_400
+    curve = Path("models/rl_paper/curve.csv").read_text().splitlines()
+    assert curve[0].startswith("rollout,agent_steps,ospa") and len(curve) == 13
+    assert pol.net.self_dim == LearnedPolicy.load(MODEL).net.self_dim
