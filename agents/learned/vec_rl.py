@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from hazard_search_env.vector.env import VecHazardSearchEnv, make_vec
 from hazard_search_env.vector.metrics import episode_metrics
 from hazard_search_env.vector.rows import local_rows
+from hazard_search_env.vector.sb3_env import SharedSlotsVecEnv
 from hazard_search_env.vector.update import event_update, quiet_update
 
 from .batched import learned_features, neighbour_features
@@ -104,7 +104,7 @@ class TeamBelief:
         return o[:, 0]
 
 
-class LearnedFeatureVecEnv(VecEnv):
+class LearnedFeatureVecEnv(SharedSlotsVecEnv):
     """SB3 ``VecEnv`` of ``num_envs x N`` slots over :func:`~hazard_search_env.vector.make_vec`.
 
     Parameters
@@ -191,30 +191,10 @@ class LearnedFeatureVecEnv(VecEnv):
         dones = np.repeat(done_env.cpu().numpy(), N)
         return self._flat(obs), r.reshape(-1).cpu().numpy().astype(np.float32), dones, infos
 
-    def close(self) -> None:
-        return None
-
     def seed(self, seed: int | None = None):
         if seed is not None:
             self._seed = int(seed)
         return [seed] * self.num_envs
-
-    def get_attr(self, attr_name: str, indices=None) -> list:
-        return [getattr(self, attr_name)] * len(self._indices(indices))
-
-    def set_attr(self, attr_name: str, value, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list:
-        return [getattr(self, method_name)(*args, **kwargs)] * len(self._indices(indices))
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False] * len(self._indices(indices))
-
-    def _indices(self, indices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        return [indices] if isinstance(indices, int) else list(indices)
 
 
 def _scores(vec, info: dict, team: TeamBelief) -> dict:

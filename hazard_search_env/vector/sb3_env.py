@@ -17,10 +17,41 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from hazard_search_env.vector.env import make_vec
 
-__all__ = ["HazardSearchSB3VecEnv"]
+__all__ = ["HazardSearchSB3VecEnv", "SharedSlotsVecEnv"]
 
 
-class HazardSearchSB3VecEnv(VecEnv):
+class SharedSlotsVecEnv(VecEnv):
+    """The ``VecEnv`` methods of one batched simulator seen as many parameter-shared slots:
+    attributes and methods are the whole batch's (every slot gets the same answer), nothing is
+    wrapped.  Subclasses implement ``reset``, ``step_async`` and ``step_wait`` and keep the
+    seed in ``_seed``."""
+
+    def close(self) -> None:
+        return None
+
+    def seed(self, seed: int | None = None):
+        self._seed = seed
+        return [seed] * self.num_envs
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        return [getattr(self, attr_name)] * len(self._indices(indices))
+
+    def set_attr(self, attr_name: str, value, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list:
+        return [getattr(self, method_name)(*args, **kwargs)] * len(self._indices(indices))
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._indices(indices))
+
+    def _indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)
+
+
+class HazardSearchSB3VecEnv(SharedSlotsVecEnv):
     """SB3 view of :func:`.make_vec` (same arguments)."""
 
     def __init__(self, num_envs: int, scenario: str = "paper", *, device="cpu",
@@ -58,27 +89,3 @@ class HazardSearchSB3VecEnv(VecEnv):
                 infos[k]["terminal_observation"] = final[k]
                 infos[k]["TimeLimit.truncated"] = bool(tr[k // N])
         return self._flat(obs), self._flat(r).astype(np.float32), dones, infos
-
-    def close(self) -> None:
-        return None
-
-    def seed(self, seed: int | None = None):
-        self._seed = seed
-        return [seed] * self.num_envs
-
-    def get_attr(self, attr_name: str, indices=None) -> list:
-        return [getattr(self, attr_name)] * len(self._indices(indices))
-
-    def set_attr(self, attr_name: str, value, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list:
-        return [getattr(self, method_name)(*args, **kwargs)] * len(self._indices(indices))
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False] * len(self._indices(indices))
-
-    def _indices(self, indices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        return [indices] if isinstance(indices, int) else list(indices)
