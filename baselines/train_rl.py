@@ -157,9 +157,7 @@ def main(argv: list[str] | None = None) -> dict:
                "wall_seconds": time.perf_counter() - t0}
         curve.append(row)
         if row["ospa"] < best["ospa"]:
-            best.update(ospa=row["ospa"], rollout=rollout, agent_steps=steps,
-                        state=[p.detach().clone() for p in net.state_dict().values()],
-                        net=net)
+            best.update(ospa=row["ospa"], rollout=rollout, agent_steps=steps)
             LearnedPolicy(net, config=config, name=f"learned:{out / 'best'}").save(
                 out / "best", meta={"stage": "rl", "agent_steps": steps,
                                     "validation_ospa": row["ospa"]})

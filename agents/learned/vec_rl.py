@@ -34,6 +34,7 @@ from hazard_search_env.vector.update import event_update, quiet_update
 from .batched import learned_features, neighbour_features
 from .features import NEIGHBOUR_DIM, self_size
 from .net import DeepSetPolicyNet
+from .rl import split_flat
 
 __all__ = ["LearnedFeatureVecEnv", "TeamBelief", "flat_inputs", "unit", "evaluate_net",
            "evaluate_policy"]
@@ -82,7 +83,7 @@ class TeamBelief:
         robot order (``z`` of working robots only, as the factored belief does)."""
         vec, spec = self.vec, self.vec.spec
         slot = (vec.t - 1).clamp(min=0, max=spec.max_cycles - 1)
-        e = torch.arange(vec.num_envs, device=vec.device)
+        e = self._env_of[:, 0]
         q = vec.log_q[e, :, slot]  # (E, N, 2): where each robot sensed this step
         z = vec.log_z[e, :, slot]
         working = ~vec.last_failed
@@ -180,7 +181,6 @@ class LearnedFeatureVecEnv(SharedSlotsVecEnv):
             final = self._flat(obs)
             for k, b in enumerate(idx.tolist()):
                 self.finished.append((float(ospa[k].mean()), int(vec.failures[b].sum())))
-            for b in idx.tolist():
                 for i in range(N):
                     k = b * N + i
                     infos[k]["terminal_observation"] = final[k]
@@ -206,6 +206,22 @@ def _scores(vec, info: dict, team: TeamBelief) -> dict:
             "mean_failures": float(fails.mean())}
 
 
+def _episodes(act, scenario: str, num_envs: int, seed: int, overrides: dict) -> dict:
+    """One fixed-horizon episode in each of ``num_envs`` batched environments of ``seed``,
+    actions ``act(vec, obs) -> (E, N, 2)``; the scores of :func:`_scores`."""
+    vec = make_vec(num_envs, scenario, seed=seed, metrics="end", autoreset=False, **overrides)
+    if vec.config.terminate_on_confidence:
+        raise ValueError("the batched evaluation needs a fixed horizon: "
+                         "terminate_on_confidence must be off")
+    obs, _ = vec.reset(seed=seed)
+    team = TeamBelief(vec)
+    while True:
+        obs, _, term, trunc, info = vec.step(act(vec, obs))
+        team.update()
+        if bool((term | trunc).all()):
+            return _scores(vec, info, team)
+
+
 @torch.no_grad()
 def evaluate_net(net: DeepSetPolicyNet, scenario: str = "paper", *, num_envs: int = 16,
                  seed: int = 15000, **overrides: Any) -> dict:
@@ -213,26 +229,15 @@ def evaluate_net(net: DeepSetPolicyNet, scenario: str = "paper", *, num_envs: in
     batched environments of ``seed``; returns per env (numpy arrays) the robots' mean final
     OSPA (m, ``ospa``), the :class:`TeamBelief`'s (``team_ospa``) and the failures, and their
     means (``mean_*``)."""
-    vec = make_vec(num_envs, scenario, seed=seed, metrics="end", autoreset=False, **overrides)
-    obs, _ = vec.reset(seed=seed)
-    team = TeamBelief(vec)
-    E, N = vec.num_envs, vec.n_robots
-    sd = self_size(vec.config)
     net = net.eval()
-    while True:
-        flat = flat_inputs(vec, obs).reshape(E * N, -1)
-        x = flat[:, :sd]
-        nbr = flat[:, sd:sd + N * NEIGHBOUR_DIM].reshape(E * N, N, NEIGHBOUR_DIM)
-        mask = flat[:, sd + N * NEIGHBOUR_DIM:] > 0.5
-        a = unit(net(x, nbr, mask).to(torch.float64)).reshape(E, N, 2)
-        obs, _, term, trunc, info = vec.step(a)
-        team.update()
-        done = term | trunc
-        if bool(done.all()):
-            return _scores(vec, info, team)
-        if bool(done.any()):  # a confidence stop: keep the ended envs' scores, run the rest
-            raise ValueError("evaluate_net needs a fixed horizon (terminate_on_confidence "
-                             "off)")
+
+    def act(vec, obs):
+        E, N = vec.num_envs, vec.n_robots
+        x, nbr, mask = split_flat(flat_inputs(vec, obs).reshape(E * N, -1),
+                                  self_size(vec.config), N)
+        return unit(net(x, nbr, mask).to(torch.float64)).reshape(E, N, 2)
+
+    return _episodes(act, scenario, num_envs, seed, overrides)
 
 
 def evaluate_policy(policy, scenario: str = "paper", *, num_envs: int = 16,
@@ -243,23 +248,15 @@ def evaluate_policy(policy, scenario: str = "paper", *, num_envs: int = 16,
     validation episodes of a learning curve.  Same return value as :func:`evaluate_net`."""
     from hazard_search_env.vector.bridge import views
 
-    vec = make_vec(num_envs, scenario, seed=seed, metrics="end", autoreset=False, **overrides)
-    obs, _ = vec.reset(seed=seed)
-    team = TeamBelief(vec)
-    E, N = vec.num_envs, vec.n_robots
     policy.reset(seed)
-    while True:
-        a = np.zeros((E, N, 2))
+
+    def act(vec, obs):
         o = obs.cpu().numpy()
-        for b in range(E):
+        a = np.zeros((vec.num_envs, vec.n_robots, 2))
+        for b in range(vec.num_envs):
             vw = views(vec, b)
             acts = policy.act(vw, {ag: o[b, i] for i, ag in enumerate(vw)})
             a[b] = np.stack([acts[ag] for ag in vw])
-        obs, _, term, trunc, info = vec.step(torch.as_tensor(a))
-        team.update()
-        done = term | trunc
-        if bool(done.all()):
-            return _scores(vec, info, team)
-        if bool(done.any()):
-            raise ValueError("evaluate_policy needs a fixed horizon (terminate_on_confidence "
-                             "off)")
+        return torch.as_tensor(a)
+
+    return _episodes(act, scenario, num_envs, seed, overrides)
