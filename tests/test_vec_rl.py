@@ -136,9 +136,8 @@ def test_team_belief_equals_the_harness_team_belief(scenario, steps, n_envs):
     ``env.last_readings`` every step) on the same episodes as the replay test: same truth,
     actions and uniforms, within 1e-9, with failures and detections along the way."""
     from agents.learned.vec_rl import TeamBelief
-    from hazard_search_env.env.parallel import HazardSearchParallelEnv
     from hazard_search_env.vector import make_vec
-    from tests.test_vector_replay import _actions, _Draws
+    from tests.test_vector_replay import _actions, twins
 
     seed = 10007
     vec = make_vec(n_envs, scenario, seed=seed, max_cycles=steps + 1, autoreset=False)
@@ -146,18 +145,8 @@ def test_team_belief_equals_the_harness_team_belief(scenario, steps, n_envs):
     hazard = vec.q[0, 0].numpy() + 3.0  # next to robot 0's start: the robots drive into it
     vec.reset(seed=seed, options={"hazards": hazard[None]})
     team = TeamBelief(vec)
-    refs, draws, teams = [], [], []
-    for b in range(n_envs):
-        env = HazardSearchParallelEnv(vec.config)
-        tm, hm = vec.target_mask[b].numpy(), vec.hazard_mask[b].numpy()
-        env.reset(seed=0, options={"robots": vec.q[b].numpy(),
-                                   "targets": vec.targets[b].numpy()[tm],
-                                   "hazards": vec.hazards[b].numpy()[hm]})
-        d = _Draws()
-        env.world.rng = d
-        refs.append(env)
-        draws.append(d)
-        teams.append(env.new_belief())
+    refs, draws, _ = twins(vec)
+    teams = [env.new_belief() for env in refs]
     goal = hazard
     rng = np.random.default_rng(seed)
     events = failures = 0

@@ -10,10 +10,9 @@ import pytest
 import torch
 
 from agents.learned.batched import learned_features, neighbour_features
-from hazard_search_env.env.parallel import HazardSearchParallelEnv
 from hazard_search_env.vector import make_vec
 from hazard_search_env.vector.bridge import beliefs, node_log, views
-from tests.test_vector_replay import LARGE, PAPER, _actions, _Draws
+from tests.test_vector_replay import LARGE, PAPER, _actions, twins
 
 torch.set_num_threads(1)
 
@@ -22,17 +21,7 @@ def _episode(scenario, steps, n_envs, options, goal, seed):
     """Yields ``(step, vec, vec_obs, refs, ref_obs)`` after every step of both envs."""
     vec = make_vec(n_envs, scenario, seed=seed, max_cycles=steps + 1)
     vec.reset(seed=seed, options=options)
-    refs, draws = [], []
-    for b in range(n_envs):
-        env = HazardSearchParallelEnv(vec.config)
-        tm, hm = vec.target_mask[b].numpy(), vec.hazard_mask[b].numpy()
-        env.reset(seed=0, options={"robots": vec.q[b].numpy(),
-                                   "targets": vec.targets[b].numpy()[tm],
-                                   "hazards": vec.hazards[b].numpy()[hm]})
-        d = _Draws()
-        env.world.rng = d
-        refs.append(env)
-        draws.append(d)
+    refs, draws, _ = twins(vec)
     rng = np.random.default_rng(seed + 17)
     for step in range(1, steps + 1):
         act = _actions(rng, vec.q.numpy(), goal, n_envs)

@@ -31,6 +31,25 @@ class _Draws:
         return u
 
 
+def twins(vec) -> tuple[list, list, list]:
+    """One ParallelEnv per batched environment with the same config, robots, targets and
+    hazards, its sensing draws replaced by a :class:`_Draws`: ``(envs, draws, first
+    observations)``."""
+    refs, draws, first = [], [], []
+    for b in range(vec.num_envs):
+        env = HazardSearchParallelEnv(vec.config)
+        tm, hm = vec.target_mask[b].numpy(), vec.hazard_mask[b].numpy()
+        o, _ = env.reset(seed=0, options={"robots": vec.q[b].numpy(),
+                                          "targets": vec.targets[b].numpy()[tm],
+                                          "hazards": vec.hazards[b].numpy()[hm]})
+        d = _Draws()
+        env.world.rng = d
+        refs.append(env)
+        draws.append(d)
+        first.append(o)
+    return refs, draws, first
+
+
 def _actions(rng, q, goal, n_envs):
     d = goal - q
     a = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
@@ -42,18 +61,8 @@ def _replay(scenario, steps, n_envs, options, goal, seed, perturb=None, **overri
     obs, _ = vec.reset(seed=seed, options=options)
     cfg = vec.config
     N = cfg.n_robots
-    refs, draws = [], []
-    for b in range(n_envs):
-        env = HazardSearchParallelEnv(cfg)
-        tm = vec.target_mask[b].numpy()
-        hm = vec.hazard_mask[b].numpy()
-        o, _ = env.reset(seed=0, options={
-            "robots": vec.q[b].numpy(), "targets": vec.targets[b].numpy()[tm],
-            "hazards": vec.hazards[b].numpy()[hm]})
-        d = _Draws()
-        env.world.rng = d
-        refs.append(env)
-        draws.append(d)
+    refs, draws, first = twins(vec)
+    for b, (env, o) in enumerate(zip(refs, first, strict=True)):
         for i, a in enumerate(env.agents):
             np.testing.assert_allclose(obs[b, i].numpy(), o[a], rtol=2e-7, atol=TOL)
     rng = np.random.default_rng(seed + 17)
