@@ -87,6 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--score", choices=("own", "team"), default="own",
                    help="whose final OSPA scores an episode (reward term, validation, "
                         "selection): each robot's own map (paper) or the team belief (large)")
+    p.add_argument("--anchor", default=None,
+                   help="learned model the cloning term pulls towards (default: --init); a "
+                        "run continued from an RL checkpoint can keep the clone as anchor")
+    p.add_argument("--prior-agent-steps", type=int, default=0,
+                   help="agent-steps already spent on --init by earlier RL stages: added to "
+                        "the curve's agent_steps so a continued run's curve follows on")
     p.add_argument("--bc-coef", type=float, default=1.0, help="initial cloning-term weight")
     p.add_argument("--bc-anneal", type=float, default=0.5,
                    help="share of training over which the cloning weight falls to 0")
@@ -119,7 +125,10 @@ def main(argv: list[str] | None = None) -> dict:
         raise ValueError("--eval-seed must differ from --seed")
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
+    if args.prior_agent_steps < 0:
+        raise ValueError(f"--prior-agent-steps must be >= 0, got {args.prior_agent_steps}")
     init = LearnedPolicy.load(args.init)
+    anchor = LearnedPolicy.load(args.anchor) if args.anchor else init
     overrides = parse_overrides(args.config, scenario=args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +144,7 @@ def main(argv: list[str] | None = None) -> dict:
                 policy_kwargs=kwargs, device="cpu", verbose=0)
     init_from(model, init.net)
     model.policy.vf_features_extractor.net.load_state_dict(init.net.state_dict())
-    clone = add_clone_term(model, init.net, args.bc_coef)
+    clone = add_clone_term(model, anchor.net, args.bc_coef)
     model.set_logger(configure(str(out), ["csv"]))
     pol = model.policy
     actor = [*pol.pi_features_extractor.parameters(), *pol.action_net.parameters(),
@@ -150,6 +159,7 @@ def main(argv: list[str] | None = None) -> dict:
     def validate(rollout: int, steps: int, net) -> dict:
         res = evaluate_net(net, args.scenario, **eval_kw)
         key = "ospa" if args.score == "own" else "team_ospa"
+        steps += args.prior_agent_steps
         row = {"rollout": rollout, "agent_steps": steps, "ospa": float(res[key].mean()),
                "ospa_ci95": _ci(res[key]), "own_ospa": res["mean_ospa"],
                "team_ospa": res["mean_team_ospa"], "failures": res["mean_failures"],
@@ -206,7 +216,9 @@ def main(argv: list[str] | None = None) -> dict:
         w.writeheader()
         w.writerows(curve)
     meta = {"stage": "rl", "command": "python -m baselines.train_rl " + " ".join(argv or []),
-            "args": vars(args), "init": str(args.init), "agent_steps": model.num_timesteps,
+            "args": vars(args), "init": str(args.init), "anchor": str(args.anchor or args.init),
+            "agent_steps": model.num_timesteps + args.prior_agent_steps,
+            "prior_agent_steps": args.prior_agent_steps,
             "wall_seconds": wall, "torch": torch.__version__, "train_seed": args.seed,
             "validation_seed": args.eval_seed, "validation_envs": args.eval_envs,
             "best_rollout": best.get("rollout"), "best_agent_steps": best.get("agent_steps"),

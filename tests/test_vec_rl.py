@@ -128,6 +128,17 @@ def test_tiny_training_run_writes_loadable_models(tmp_path, policy):
     moved = max(float((first[k] - v).abs().max()) for k, v in policy.net.state_dict().items())
     assert moved > 0
     assert NEIGHBOUR_DIM == 4
+    # a continued stage: from the RL checkpoint, anchored at the clone, its curve following on
+    more = train_rl.main(["--init", str(out / "final"), "--anchor", MODEL,
+                          "--prior-agent-steps", "128", "--out", str(tmp_path / "rl2"),
+                          "--agent-steps", "64", "--num-envs", "2", "--n-steps", "8",
+                          "--batch-size", "32", "--epochs", "1", "--critic-warmup", "0",
+                          "--eval-envs", "2", "--eval-every", "1", "--config", "max_cycles=6"])
+    assert more["agent_steps"] == 192 and more["prior_agent_steps"] == 128
+    assert [r["agent_steps"] for r in more["curve"]] == [128, 192]
+    assert more["anchor"] == MODEL and more["init"] == str(out / "final")
+    with pytest.raises(ValueError, match="--prior-agent-steps"):
+        train_rl.main(["--init", MODEL, "--prior-agent-steps", "-1", "--out", "/nonexistent"])
 
 
 @pytest.mark.parametrize("scenario,steps,n_envs", [("paper", 40, 2), ("large", 12, 1)])
