@@ -66,7 +66,7 @@ QUICK_SEEDS = 2
 
 METRIC = "team_final_ospa"
 FALLBACK = "final_ospa"
-COLUMNS = ["scenario", *evaluate.COLUMNS, "metric", "score"]
+COLUMNS = ["scenario", "horizon", *evaluate.COLUMNS, "metric", "score"]
 
 
 def public_seeds(n: int) -> list[int]:
@@ -192,6 +192,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes of the pool (process backend), CPUs of a local Ray")
     p.add_argument("--address", default=None,
                    help="Ray cluster address for --backend ray (default: a local Ray)")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse the rows of --out's leaderboard.csv that match a planned episode "
+                        "(scenario, horizon, policy, seed) and run only the missing ones (rows "
+                        "of other episodes stay in the CSV, out of the table); the CSV is "
+                        "rewritten after each policy x scenario, so a long board can be "
+                        "stopped and resumed")
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_SEEDS} seeds, {QUICK_STEPS} steps (paper: its own horizon) (about "
                         "2 minutes on 2 cores)")
@@ -235,8 +241,17 @@ def main(argv: list[str] | None = None) -> list[dict]:
         plans.append((sc, config, steps, runnable))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    total = sum(len(r) * len(seeds) for *_, r in plans)
-    rows: list[dict] = []
+    planned = {(sc, str(steps), p, str(s)) for sc, _, steps, r in plans for p in r
+               for s in seeds}
+    earlier = _read(out / "leaderboard.csv") if args.resume else []
+    rows = [r for r in earlier if _key(r) in planned]
+    # rows of other episodes (another scenario, horizon, policy or seed) stay in the CSV
+    others = [r for r in earlier if _key(r) not in planned]
+    done = {_key(r) for r in rows}
+    if rows:
+        console.print(f"resume: {len(rows)} of {len(planned)} episodes already in "
+                      f"{out / 'leaderboard.csv'}", markup=False, highlight=False)
+    total = len(planned) - len(done)
     t0 = time.perf_counter()
     cpu0 = _cpu()
     started = False
@@ -257,18 +272,21 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 prog.advance(1)
 
             for sc, config, steps, runnable in plans:
-                jobs = [(config.to_dict(), p, s, steps) for p in runnable for s in seeds]
-                if not jobs:
-                    continue
-                if args.backend == "ray":
-                    results = evaluate._run_ray(jobs, args.address, args.workers, advance)
-                else:
-                    results = evaluate._run_process(jobs, args.workers, advance)
                 for p in runnable:
-                    for s in seeds:
+                    todo = [s for s in seeds if (sc, str(steps), p, str(s)) not in done]
+                    if not todo:
+                        continue
+                    jobs = [(config.to_dict(), p, s, steps) for s in todo]
+                    if args.backend == "ray":
+                        results = evaluate._run_ray(jobs, args.address, args.workers, advance)
+                    else:
+                        results = evaluate._run_process(jobs, args.workers, advance)
+                    for s in todo:
                         row = dict(results[(p, s)][0])
                         metric, score = score_of(row)
-                        rows.append({"scenario": sc, **row, "metric": metric, "score": score})
+                        rows.append({"scenario": sc, "horizon": steps, **row, "metric": metric,
+                                     "score": score})
+                    _write(out / "leaderboard.csv", others + rows)
     finally:
         if started:
             import ray
@@ -277,10 +295,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     wall = time.perf_counter() - t0
     episode_cpu = sum(float(r["wall_time_s"]) for r in rows)
     measured = _cpu() - cpu0
-    with open(out / "leaderboard.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    _write(out / "leaderboard.csv", others + rows)
     steps_text = ", ".join(f"{sc} {steps}" for sc, _, steps, _ in plans)
     cpu_text = (f"total CPU time {episode_cpu:.1f} s (the episodes' single-core times summed; "
                 f"{measured:.1f} s of CPU measured in this process and its pool workers, "
@@ -304,6 +319,34 @@ def main(argv: list[str] | None = None) -> list[dict]:
     print("wrote " + ", ".join(str(out / f) for f in
                                ("leaderboard.csv", "leaderboard.md", "leaderboard.png")))
     return rows
+
+
+def _key(row: dict) -> tuple[str, str, str, str]:
+    """An episode of the board: scenario, horizon, policy, seed (as the CSV spells them)."""
+    return row["scenario"], str(row["horizon"]), row["policy"], str(row["seed"])
+
+
+def _read(path: Path) -> list[dict]:
+    """The rows of an earlier board's CSV (none if there is none); a CSV of another layout is
+    refused rather than mixed in."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        if reader.fieldnames != COLUMNS:
+            raise ValueError(f"--resume: {path} has columns {reader.fieldnames}, expected "
+                             f"{COLUMNS}; move it away or run without --resume")
+        return list(reader)
+
+
+def _write(path: Path, rows: list[dict]) -> None:
+    """Write the rows so far (a temporary file renamed over the CSV: never half a file)."""
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(path)
 
 
 def _cpu() -> float:

@@ -54,3 +54,35 @@ def test_public_seeds_avoid_the_held_out_range():
     with pytest.raises(ValueError):
         leaderboard.public_seeds(9001)
     assert "leaderboard" in cli.COMMANDS
+
+
+def test_resume_runs_only_the_missing_episodes(tmp_path, monkeypatch):
+    out = tmp_path / "board"
+    common = ["--policies", "random", "--scenarios", "paper", "--steps", "3", "--workers", "1",
+              "--out", str(out)]
+    first = leaderboard.main([*common, "--seeds", "1"])
+    ran = []
+    real = leaderboard.evaluate._run_process
+
+    def counting(jobs, workers, advance):
+        ran.extend((j[1], j[2]) for j in jobs)
+        return real(jobs, workers, advance)
+
+    monkeypatch.setattr(leaderboard.evaluate, "_run_process", counting)
+    rows = leaderboard.main([*common, "--seeds", "2", "--resume"])
+    assert ran == [("random", 1)]  # seed 0 came from the CSV
+    assert [r["seed"] for r in rows] == ["0", 1]
+    assert float(rows[0]["score"]) == first[0]["score"]
+    with open(out / "leaderboard.csv") as fh:
+        assert [r["seed"] for r in csv.DictReader(fh)] == ["0", "1"]
+    # another horizon is another episode: nothing is reused
+    ran.clear()
+    leaderboard.main(["--policies", "random", "--scenarios", "paper", "--steps", "4",
+                      "--workers", "1", "--out", str(out), "--seeds", "1", "--resume"])
+    assert ran == [("random", 0)]
+    with open(out / "leaderboard.csv") as fh:  # the 3-step rows are kept beside the 4-step one
+        assert sorted((r["horizon"], r["seed"]) for r in csv.DictReader(fh)) == [
+            ("3", "0"), ("3", "1"), ("4", "0")]
+    (out / "leaderboard.csv").write_text("policy,seed\nrandom,0\n")
+    with pytest.raises(ValueError, match="--resume"):
+        leaderboard.main([*common, "--seeds", "1", "--resume"])
