@@ -240,3 +240,51 @@ def test_shipped_rl_model_loads_and_records_its_stages():
     curve = Path("models/rl_paper/curve.csv").read_text().splitlines()
     assert curve[0].startswith("rollout,agent_steps,ospa") and len(curve) == 13
     assert pol.net.self_dim == LearnedPolicy.load(MODEL).net.self_dim
+
+
+SEEN: list[float] = []  # what the policies below saw, in call order (outside any copy)
+
+
+class _Counting:
+    """A policy with per-agent state keyed by name (as the reference's planner mode is): its
+    direction follows the parity of its agent's calls.  Each call notes a checksum of the
+    observations it got in :data:`SEEN`."""
+
+    def reset(self, seed=None):
+        self.calls = {}
+
+    def act(self, views, observations):
+        SEEN.append(float(sum(np.asarray(o, dtype=np.float64).sum() * (k + 1)
+                              for k, o in enumerate(observations.values()))))
+        out = {}
+        for a in views:
+            self.calls[a] = self.calls.get(a, 0) + 1
+            out[a] = np.array([1.0, 0.0]) if self.calls[a] % 2 else np.array([0.0, 1.0])
+        return out
+
+
+def test_evaluate_policy_gives_each_environment_its_own_policy_state():
+    # env 0's episode must not depend on the other environments of the batch: a shared
+    # policy object counted env 1's calls as env 0's robots'
+    from agents.learned.vec_rl import evaluate_policy
+
+    kw = dict(seed=10007, max_cycles=12)
+    SEEN.clear()
+    evaluate_policy(_Counting(), "paper", num_envs=2, **kw)
+    in_batch = SEEN[0::2]  # env 0, env 1, env 0, ... at each step
+    SEEN.clear()
+    evaluate_policy(_Counting(), "paper", num_envs=1, **kw)
+    assert len(SEEN) == 12 and in_batch == SEEN
+
+
+@pytest.mark.slow
+def test_evaluate_policy_reference_alone_and_in_a_batch():
+    # the reference keeps its planner mode per agent name (a shared object gave env 0
+    # 5.27 m in a batch of 3 against 5.52 m alone)
+    from agents.learned.vec_rl import evaluate_policy
+    from agents.registry import make_policy
+
+    kw = dict(seed=10007, max_cycles=60)
+    two = evaluate_policy(make_policy("mi_gradient"), "paper", num_envs=2, **kw)
+    one = evaluate_policy(make_policy("mi_gradient"), "paper", num_envs=1, **kw)
+    assert two["ospa"][0] == one["ospa"][0]

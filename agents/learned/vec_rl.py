@@ -19,6 +19,7 @@ is part of the task, and the observation carries the step).
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
@@ -245,17 +246,25 @@ def evaluate_policy(policy, scenario: str = "paper", *, num_envs: int = 16,
     """Run a policy of :mod:`agents` (``act(views, observations)``) in the same batched
     environments as :func:`evaluate_net`, through the bridge's per-robot views
     (:func:`hazard_search_env.vector.bridge.views`): the reference and the heuristics on the
-    validation episodes of a learning curve.  Same return value as :func:`evaluate_net`."""
+    validation episodes of a learning curve.  Same return value as :func:`evaluate_net`.
+
+    Each environment gets its own copy of ``policy`` (a policy keeps per-robot state keyed by
+    the agent's name, such as the reference's planner mode, and the environments share those
+    names), reset with ``seed``, so environment ``b``'s episode does not depend on the others."""
     from hazard_search_env.vector.bridge import views
 
-    policy.reset(seed)
+    copies: list = []
 
     def act(vec, obs):
+        if not copies:
+            copies.extend(copy.deepcopy(policy) for _ in range(vec.num_envs))
+            for c in copies:
+                c.reset(seed)
         o = obs.cpu().numpy()
         a = np.zeros((vec.num_envs, vec.n_robots, 2))
         for b in range(vec.num_envs):
             vw = views(vec, b)
-            acts = policy.act(vw, {ag: o[b, i] for i, ag in enumerate(vw)})
+            acts = copies[b].act(vw, {ag: o[b, i] for i, ag in enumerate(vw)})
             a[b] = np.stack([acts[ag] for ag in vw])
         return torch.as_tensor(a)
 
