@@ -18,6 +18,14 @@ Example (what ``models/learned_default`` was trained with is in its ``meta.json`
    aggregate.  After each fit the learner is evaluated on ``--eval-seeds`` training-range seeds
    (``S + 5000 ...``), never the README's.
 
+``--sim vector`` runs the episodes of every phase in batches of ``--batch-envs`` environments
+of the batched simulator (``belief=factored``), labelled by the reference through the bridge
+(:mod:`baselines.imitation_vec`); ``--init DIR`` fine-tunes a shipped model instead of fitting
+a new net (the DAgger stage in ``large`` starts from the paper world's clone)::
+
+    python -m baselines.imitate --scenario large --sim vector --init models/learned_default \
+        --expert-episodes 8 --dagger-rounds 2 --dagger-episodes 8 --out out/learned_large
+
 Writes into ``DIR``: the model (``config.json``, ``net.json``, ``weights.pt``,
 ``normalization.npz``, ``meta.json`` with the commands, seeds, label counts, wall times and
 curves), ``curves.csv`` (per epoch), ``rounds.csv`` (per round), ``learning_curve.png``,
@@ -88,6 +96,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="training-range seeds to evaluate the learner on after each fit")
     p.add_argument("--steps", type=int, default=None, help="episode length (max_cycles)")
     p.add_argument("--workers", type=int, default=1, help="processes for the rollouts")
+    p.add_argument("--sim", choices=("parallel", "vector"), default="parallel",
+                   help="where the labelled episodes run: one ParallelEnv per episode, or "
+                        "batches of --batch-envs environments of the batched simulator "
+                        "(belief=factored), labelled through the bridge "
+                        "(baselines.imitation_vec)")
+    p.add_argument("--batch-envs", type=int, default=8,
+                   help="environments per batch with --sim vector (episode counts are "
+                        "rounded up to whole batches)")
+    p.add_argument("--init", default=None,
+                   help="a learned model to continue from (its net, normalization included) "
+                        "instead of a new net: the first fit fine-tunes it")
     p.add_argument("--data", nargs="*", default=[],
                    help="existing .npz datasets to start from instead of new expert episodes")
     add_env_options(p)
@@ -102,6 +121,26 @@ def _log_episode(console: Console, summary: dict) -> None:
         console.print(f"  seed {summary['seed']}: {summary['labels']} labels, final OSPA "
                       f"{summary['final_ospa']:.2f} m, {summary['failures']} failures, learner "
                       f"share {summary['learner_share']:.2f}", markup=False, highlight=False)
+
+
+def collect_vec(config: HazardSearchConfig, seeds: list[int], learner_dir: str | None,
+                beta: float, round_: int, batch_envs: int, console: Console
+                ) -> tuple[dict, list[dict]]:
+    """Labelled episodes in the batched simulator: one batch of ``batch_envs`` environments
+    per seed of ``seeds``; the data and the summaries (episode ids ``1000 * seed + b``)."""
+    from .imitation_vec import rollout_vec
+
+    learner = LearnedPolicy.load(learner_dir) if learner_dir else None
+    parts, summaries = [], []
+    with progress(f"round {round_}", len(seeds), "batches", console) as prog:
+        for s in seeds:
+            data, summ = rollout_vec(config, int(s), batch_envs, learner, beta, round_)
+            parts.append(data)
+            summaries.extend(summ)
+            prog.advance(1)
+            for one in summ:
+                _log_episode(console, one)
+    return concat(parts), summaries
 
 
 def collect(config: HazardSearchConfig, seeds: list[int], learner_dir: str | None, beta: float,
@@ -128,14 +167,16 @@ def collect(config: HazardSearchConfig, seeds: list[int], learner_dir: str | Non
 
 def evaluate_learner(policy, config: HazardSearchConfig, seeds: list[int]) -> dict:
     """Mean final OSPA and failures of ``policy`` on ``seeds`` (training-range seeds)."""
-    ospa, fail, act = [], [], []
+    ospa, team, fail, act = [], [], [], []
     for s in seeds:
         res, _ = run_episode(config, policy, s)
         ospa.append(float(res.ospa[-1].mean()))
+        team.append(float(res.team_ospa[-1]))
         fail.append(res.failures)
         act.append(res.act_seconds)
-    return {"final_ospa": float(np.mean(ospa)), "failures": float(np.mean(fail)),
-            "act_seconds": float(np.mean(act)), "per_seed_ospa": ospa}
+    return {"final_ospa": float(np.mean(ospa)), "team_final_ospa": float(np.mean(team)),
+            "failures": float(np.mean(fail)), "act_seconds": float(np.mean(act)),
+            "per_seed_ospa": ospa, "per_seed_team_ospa": team}
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -201,6 +242,24 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
                              augment=symmetric and not args.no_augment,
                              hidden=tuple(args.hidden))
     eval_seeds = [args.seed + EVAL_SEED_OFFSET + i for i in range(args.eval_seeds)]
+    if args.sim == "vector":
+        if config.belief != "factored":
+            raise ValueError(f"--sim vector runs the batched simulator, whose belief is "
+                             f"factored; this config's belief is {config.belief!r}: add "
+                             f"--config belief=factored")
+        if not 1 <= args.batch_envs <= 999:
+            raise ValueError(f"--batch-envs must be in [1, 999], got {args.batch_envs}")
+    init_net = LearnedPolicy.load(args.init).net if args.init else None
+
+    def gather(first_seed: int, episodes: int, learner_dir, beta: float, round_: int):
+        """``episodes`` labelled episodes from ``first_seed`` on: one ParallelEnv each, or
+        batches of ``--batch-envs`` (batch seeds ``first_seed, first_seed + 1, ...``)."""
+        if args.sim == "vector":
+            batches = [first_seed + i for i in range(-(-episodes // args.batch_envs))]
+            return collect_vec(config, batches, learner_dir, beta, round_, args.batch_envs,
+                               console)
+        return collect(config, [first_seed + i for i in range(episodes)], learner_dir, beta,
+                       round_, args.workers, console)
 
     # 1. the reference's own episodes
     t0 = time.perf_counter()
@@ -209,8 +268,8 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
         summaries: list[dict] = []
         expert_seeds = sorted(set(np.unique(data["seed"]).tolist()))
     else:
-        expert_seeds = [args.seed + i for i in range(args.expert_episodes)]
-        data, summaries = collect(config, expert_seeds, None, 1.0, 0, args.workers, console)
+        data, summaries = gather(args.seed, args.expert_episodes, None, 1.0, 0)
+        expert_seeds = [sm["seed"] for sm in summaries]
         save_dataset(out / "data" / "round_0.npz", data, config)
     gen_seconds = [time.perf_counter() - t0]
     labels = [int(len(data["y"]))]
@@ -230,25 +289,28 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
 
     rounds: list[dict] = []
     t0 = time.perf_counter()
-    net, _ = train(data, config, settings, train_idx, val_idx, progress=report)
+    net, _ = train(data, config, settings, train_idx, val_idx, net=init_net, progress=report)
     train_seconds = [time.perf_counter() - t0]
     policy = LearnedPolicy(net, config=config, name=f"learned:{out}")
     policy.save(out / "rounds" / "round_0")
     ev = evaluate_learner(policy, config, eval_seeds)
     rounds.append({"round": 0, "beta": 1.0, "labels": labels[0], "first_epoch": 0,
                    "eval_final_ospa": ev["final_ospa"], "eval_failures": ev["failures"],
+                   "eval_team_final_ospa": ev["team_final_ospa"],
                    "val_cos": epochs[-1]["val_cos"]})
-    console.print(f"round 0 (BC): {labels[0]} labels, eval final OSPA {ev['final_ospa']:.3f} m, "
-                  f"failures {ev['failures']:.2f}")
+    console.print(f"round 0 (BC): {labels[0]} labels, eval final OSPA {ev['final_ospa']:.3f} m "
+                  f"(team {ev['team_final_ospa']:.3f}), failures {ev['failures']:.2f}")
 
     # 3. DAgger
+    dagger_seeds: dict[int, list[int]] = {}
     for r in range(1, args.dagger_rounds + 1):
         beta = args.beta0 * args.beta_decay ** (r - 1)
-        seeds = [args.seed + DAGGER_SEED_OFFSET + 100 * r + i for i in range(args.dagger_episodes)]
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             policy.save(tmp)
-            new, summ = collect(config, seeds, tmp, beta, r, args.workers, console)
+            new, summ = gather(args.seed + DAGGER_SEED_OFFSET + 100 * r, args.dagger_episodes,
+                               tmp, beta, r)
+        dagger_seeds[r] = [sm["seed"] for sm in summ]
         gen_seconds.append(time.perf_counter() - t0)
         save_dataset(out / "data" / f"round_{r}.npz", new, config)
         labels.append(int(len(new["y"])))
@@ -266,20 +328,20 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
         ev = evaluate_learner(policy, config, eval_seeds)
         rounds.append({"round": r, "beta": beta, "labels": labels[-1], "first_epoch": first,
                        "eval_final_ospa": ev["final_ospa"], "eval_failures": ev["failures"],
+                       "eval_team_final_ospa": ev["team_final_ospa"],
                        "val_cos": epochs[-1]["val_cos"],
                        "rollout_ospa": float(np.mean([s["final_ospa"] for s in summ])),
                        "rollout_learner_share": float(np.mean([s["learner_share"]
                                                                 for s in summ]))})
         console.print(f"round {r} (beta {beta:.3f}): +{labels[-1]} labels, eval final OSPA "
-                      f"{ev['final_ospa']:.3f} m, failures {ev['failures']:.2f}")
+                      f"{ev['final_ospa']:.3f} m (team {ev['team_final_ospa']:.3f}), failures "
+                      f"{ev['failures']:.2f}")
 
     meta = {
         "command": "python -m baselines.imitate " + " ".join(sys.argv[1:] if argv is None
                                                              else argv),
         "args": vars(args), "expert_seeds": expert_seeds,
-        "dagger_seeds": {r: [args.seed + DAGGER_SEED_OFFSET + 100 * r + i
-                             for i in range(args.dagger_episodes)]
-                         for r in range(1, args.dagger_rounds + 1)},
+        "dagger_seeds": dagger_seeds, "init": args.init, "sim": args.sim,
         "eval_seeds": eval_seeds, "validation_seeds": sorted(set(data["seed"][val_idx].tolist())),
         "labels_per_round": labels, "reference_labels": int(sum(labels)),
         "rollout_seconds": gen_seconds, "train_seconds": train_seconds,
