@@ -137,6 +137,20 @@ def test_tiny_training_run_writes_loadable_models(tmp_path, policy):
     assert more["agent_steps"] == 192 and more["prior_agent_steps"] == 128
     assert [r["agent_steps"] for r in more["curve"]] == [128, 192]
     assert more["anchor"] == MODEL and more["init"] == str(out / "final")
+    # its learning-curve figure, the earlier stage as its own series, a baseline on one of the
+    # two validation episodes
+    import json
+
+    from baselines import rl_report
+
+    fig = rl_report.main(["--run", str(tmp_path / "rl2"), "--policies", "lawnmower",
+                          "--baseline-envs", "1", "--before", str(out)])
+    assert fig.stat().st_size > 0
+    cached = json.loads((tmp_path / "rl2" / "validation_baselines.json").read_text())
+    assert len(cached["lawnmower"]["ospa"]) == 1
+    with pytest.raises(ValueError, match="--baseline-envs"):
+        rl_report.main(["--run", str(tmp_path / "rl2"), "--policies", "lawnmower",
+                        "--baseline-envs", "3"])
     with pytest.raises(ValueError, match="--prior-agent-steps"):
         train_rl.main(["--init", MODEL, "--prior-agent-steps", "-1", "--out", "/nonexistent"])
 
