@@ -21,7 +21,7 @@ Example (what ``models/learned_default`` was trained with is in its ``meta.json`
 ``--sim vector`` runs the episodes of every phase in batches of ``--batch-envs`` environments
 of the batched simulator (``belief=factored``), labelled by the reference through the bridge
 (:mod:`baselines.imitation_vec`); ``--init DIR`` fine-tunes a shipped model instead of fitting
-a new net (the DAgger stage in ``large`` starts from the paper world's clone)::
+a new net (for example a DAgger stage in ``large`` from the paper world's clone)::
 
     python -m baselines.imitate --scenario large --sim vector --init models/learned_default \
         --expert-episodes 8 --dagger-rounds 2 --dagger-episodes 8 --out out/learned_large

@@ -14,9 +14,11 @@ mixture.  The rows have the layout of :mod:`baselines.imitation_data` (``KEYS``)
 ``seed`` is ``1000 * seed + b``, unique per environment, so validation splits hold whole
 episodes.
 
-The reference's decisions dominate the cost (in ``large``, 32 robots, about 0.15-0.3 s of CPU
-per environment-step against the batched step's few milliseconds per environment), so this
-buys the learner's state distribution at scale, not speed.
+The reference's decisions and the bridge dominate the cost, and both grow with the readings
+the beliefs hold: in ``large`` (32 robots) one environment's views took 0.03 s of CPU at step 1
+and 0.53 s at step 290 (``node_log`` rebuilds every node's log at every call), the reference's
+decisions 0.24 s and 0.9 s, against a few milliseconds per environment for the batched step.
+This buys the learner's state distribution at scale, not speed.
 """
 
 from __future__ import annotations
