@@ -116,3 +116,22 @@ def test_learned_features_from_the_batched_state_equal_those_from_the_views():
 def test_node_log_is_empty_at_reset():
     vec = make_vec(2, "paper", seed=3)
     assert node_log(vec, 1, 0) == [] and node_log(vec, 0, vec.n_robots) == []
+
+
+def test_incremental_node_logs_equal_rebuilt_ones_across_failures_and_resets():
+    vec = make_vec(2, "paper", seed=11, max_cycles=61)
+    rng = np.random.default_rng(3)
+    failures = 0
+    for episode_seed in (11, 12):
+        vec.reset(seed=episode_seed, options=PAPER)
+        for _ in range(60):
+            act = _actions(rng, vec.q.numpy(), np.array([12.0, 12.0]), 2)
+            vec.step(torch.as_tensor(act))
+            for b in range(2):
+                for node in range(vec.n_robots + 1):
+                    got = node_log(vec, b, node)  # from the env's cache where the log grew
+                    kept = vec.__dict__.pop("_bridge_logs")
+                    _same_log(got, node_log(vec, b, node))  # rebuilt from scratch
+                    vec._bridge_logs = kept
+        failures += int(vec.failures.sum())
+    assert failures >= 1

@@ -32,18 +32,11 @@ from hazard_search_env.env.views import ReadOnlyBelief, RobotView
 __all__ = ["node_log", "beliefs", "views"]
 
 
-def node_log(env, b: int, node: int) -> list[Measurement]:
-    """The readings node ``node`` (robots ``0..N-1``, the base station ``N``) of environment
-    ``b`` holds, as :class:`Measurement` records in arrival order."""
-    code = env.arrived[b, node].cpu()  # (N, L)
-    i, s = torch.nonzero(code >= 0, as_tuple=True)
+def _measurements(env, b: int, i: torch.Tensor, s: torch.Tensor) -> list[Measurement]:
+    """The readings ``(robot i, step s)`` of environment ``b`` as :class:`Measurement` records
+    (the key's incarnation: the robot's failures before that step)."""
     if i.numel() == 0:
         return []
-    c = code[i, s].to(torch.int64)
-    L = code.shape[1]
-    n = code.shape[0]
-    order = torch.argsort((c * n + i) * L + s)
-    i, s = i[order], s[order]
     f = env.log_f[b].cpu()
     inc = torch.cumsum(f.to(torch.int64), dim=1) - f.to(torch.int64)  # failures before s
     q = env.log_q[b].cpu().to(torch.float64).numpy()
@@ -53,6 +46,47 @@ def node_log(env, b: int, node: int) -> list[Measurement]:
     return [Measurement((int(r), int(incn[r, k]), int(k) + 1),
                         (float(q[r, k, 0]), float(q[r, k, 1])), int(z[r, k]), int(fn[r, k]))
             for r, k in zip(i.tolist(), s.tolist(), strict=True)]
+
+
+def _sorted_entries(code: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The entries ``(i, s)`` of ``mask`` in arrival order: by arrival code, sender, step."""
+    i, s = torch.nonzero(mask, as_tuple=True)
+    L, n = code.shape[1], code.shape[0]
+    order = torch.argsort((code[i, s].to(torch.int64) * n + i) * L + s)
+    return i[order], s[order]
+
+
+def node_log(env, b: int, node: int) -> list[Measurement]:
+    """The readings node ``node`` (robots ``0..N-1``, the base station ``N``) of environment
+    ``b`` holds, as :class:`Measurement` records in arrival order.
+
+    Incremental: the env keeps each node's last answer with a snapshot of what it was built
+    from (arrival codes and the readings' records).  When every earlier entry is unchanged and
+    every new one arrived later than all of them (the log only grew), only the new readings
+    become records; otherwise (a reset, a replaced robot's log copied from the base's, another
+    episode) the log is rebuilt.  The answer is a new list either way."""
+    code = env.arrived[b, node].cpu()  # (N, L)
+    have = code >= 0
+    cache = env.__dict__.setdefault("_bridge_logs", {})
+    got = cache.get((b, node))
+    rec = (env.log_q[b].cpu(), env.log_z[b].cpu(), env.log_f[b].cpu())
+    if got is not None:
+        old_code, old_rec, log = got
+        old = old_code >= 0
+        kept = bool((code[old] == old_code[old]).all()) and all(
+            bool((a[old] == o[old]).all()) for a, o in zip(rec, old_rec, strict=True))
+        fresh = have & ~old
+        later = not bool(fresh.any()) or (
+            old.any() and int(code[fresh].min()) > int(old_code[old].max())) or not old.any()
+        if kept and later:
+            i, s = _sorted_entries(code, fresh)
+            log = log + _measurements(env, b, i, s)
+            cache[(b, node)] = (code.clone(), tuple(r.clone() for r in rec), log)
+            return list(log)
+    i, s = _sorted_entries(code, have)
+    log = _measurements(env, b, i, s)
+    cache[(b, node)] = (code.clone(), tuple(r.clone() for r in rec), log)
+    return list(log)
 
 
 def beliefs(env, b: int, memo: RowMemo | None = None) -> list[FactoredBelief]:
