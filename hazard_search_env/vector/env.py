@@ -46,11 +46,22 @@ from hazard_search_env.vector.update import (
     event_update,
     quiet_update,
     quiet_update_by_readings,
+    quiet_update_in_rounds,
 )
 
 __all__ = ["VecHazardSearchEnv", "make_vec"]
 
 _METRICS = ("end", "every", "never")
+
+#: Grids of more than this many windows' cells take the quiet update in rounds
+#: (:func:`.update.quiet_update_in_rounds`): a choice by the config alone, so an environment's
+#: bits do not depend on the batch beside it.
+ROUNDS_RATIO = 8
+
+
+def _in_rounds(grid) -> bool:
+    """Whether ``grid``'s quiet update is :func:`.update.quiet_update_in_rounds`."""
+    return grid.n_cells > ROUNDS_RATIO * grid.n_window
 
 
 def make_vec(num_envs: int, scenario: str = "paper", *, device: str | torch.device = "cpu",
@@ -183,8 +194,10 @@ class VecHazardSearchEnv:
         # arrival of robot i's reading of step s at node j: 2 t + phase (phase 0: the node's
         # own reading or a failure notice, 1: Alg. 1's exchange), -1 never (the bridge's logs)
         self.arrived = torch.full((E, N + 1, N, L), -1, dtype=torch.int32, device=dev)
-        self._scratch_t = torch.zeros(E * (N + 1) * mt + 1, dtype=dtype, device=dev)
-        self._scratch_h = torch.zeros(E * (N + 1) * mh + 1, dtype=dtype, device=dev)
+        # the per-delivery quiet update's sums (not used by grids updated in rounds)
+        self._scratch_t, self._scratch_h = (
+            torch.zeros(1 if _in_rounds(g) else E * (N + 1) * g.n_cells + 1, dtype=dtype,
+                        device=dev) for g in (spec.target, spec.hazard))
         self._start = starts(spec)
         self.targets = torch.zeros((E, config.max_targets, 2), dtype=f64, device=dev)
         self.target_mask = torch.zeros((E, config.max_targets), dtype=torch.bool, device=dev)
@@ -463,11 +476,18 @@ class VecHazardSearchEnv:
         (those of ``mask``): by readings (:func:`.update.quiet_update_by_readings`, one
         ``log1p`` per reading and a batched product with the deliveries) where the
         environments' reading-by-cell tables are no larger than the deliveries' windows and
-        the model stays below 1 (finite logs), else per delivery."""
+        the model stays below 1 (finite logs), else per delivery; on grids of more than
+        :data:`ROUNDS_RATIO` windows' cells in rounds (:func:`.update.quiet_update_in_rounds`)."""
         src, env_r, local, n_local = readings
         E, M = self.num_envs, self.n_robots + 1
         K, w = src.numel(), tab.cells.shape[-1]
         if K == 0:
+            return
+        if _in_rounds(grid):
+            k = src if mask is None else src[mask]
+            tr = _take([tab], k)
+            quiet_update_in_rounds(belief, d.node if mask is None else d.node[mask], tr.cells,
+                                   tr.values)
             return
         if grid.peak < 1.0 and E * n_local * grid.n_cells <= K * w:
             quiet_update_by_readings(belief.view(E, M, grid.n_cells), env_r, local, n_local,

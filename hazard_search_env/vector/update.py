@@ -18,7 +18,7 @@ import torch
 from hazard_search_env.beliefs.factored.belief import EVENT_GROUP
 from hazard_search_env.vector.spec import GridSpec
 
-__all__ = ["quiet_update", "quiet_update_by_readings", "event_update"]
+__all__ = ["quiet_update", "quiet_update_by_readings", "quiet_update_in_rounds", "event_update"]
 
 
 def quiet_update(belief: torch.Tensor, scratch: torch.Tensor, node: torch.Tensor,
@@ -92,6 +92,46 @@ def quiet_update_by_readings(belief: torch.Tensor, env_r: torch.Tensor, local: t
     b = torch.exp(s)
     new = belief * b / (1.0 - belief + belief * b)
     belief.copy_(torch.where(s != 0.0, new, belief))
+
+
+def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torch.Tensor,
+                           values: torch.Tensor) -> None:
+    """:func:`quiet_update` as one Bayes step per delivery, ``p' = p b / (1 - p + p b)``
+    with ``b = 1 - v``, for grids much larger than a window (``large``'s 80 x 80 cells).
+
+    ``node (K,)`` sorted (each node's deliveries consecutive), ``cells, values (K, w)`` as in
+    :func:`quiet_update`.  Round ``r`` applies every node's ``r``-th delivery: within a round
+    no two entries share a (node, cell), so each is one gather and one scatter of the belief,
+    with no ``(nodes, m)`` scratch (whose index-add, read-back and clearing were three more
+    passes over scattered memory).  The composition of the steps is the product of the
+    ``1 - v`` (the batch update of eq. 10), to rounding; the order is the deliveries', so an
+    environment's result depends on its own deliveries only.
+    """
+    K, w = cells.shape
+    if K == 0:
+        return
+    m = belief.shape[1]
+    view = belief.view(-1)
+    # entries off the grid or with v = 0 stand in for an on-grid entry of their row (the
+    # row's largest label, the robot's own cell at worst): duplicates then write equal values
+    used = (cells >= 0) & (values > 0.0)
+    rep = torch.argmax(cells, dim=1, keepdim=True).expand(K, w)
+    col = torch.where(used, torch.arange(w, device=cells.device).expand(K, w), rep)
+    flat = node[:, None] * m + torch.gather(cells, 1, col)
+    v = torch.gather(values, 1, col)
+    new_node = torch.ones(K, dtype=torch.bool, device=node.device)
+    new_node[1:] = node[1:] != node[:-1]
+    ar = torch.arange(K, device=node.device)
+    rank = ar - torch.cummax(torch.where(new_node, ar, torch.zeros_like(ar)), 0).values
+    order = torch.argsort(rank, stable=True)
+    start = 0
+    for n in torch.bincount(rank).tolist():
+        rows = order[start:start + n]
+        start += n
+        f, vr = flat[rows].reshape(-1), v[rows].reshape(-1)
+        pj = view[f]
+        b = 1.0 - vr
+        view.scatter_(0, f, torch.where(vr > 0.0, pj * b / (1.0 - pj + pj * b), pj))
 
 
 _SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 << g)],
