@@ -58,15 +58,21 @@ def _blocks(ov: torch.Tensor, side: float) -> int:
     return b if torch.equal(ov, want) else 0
 
 
-def spread_global(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1) -> torch.Tensor:
+def spread_global(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1,
+                  n: int | None = None) -> torch.Tensor:
     """:func:`spread` for pixel edges shared by every node, ``(P,)`` per axis, covering the
     whole grid (the global rasters): the overlaps are computed once and the cells need no
-    gather (all of them, in order).  ``occ (B, M, m)`` contiguous, ``(B, M, Px * Py)``.
+    gather (all of them, in order).  ``occ (B, M, m)`` contiguous; the rasters of its first
+    ``n`` nodes (all if ``None``), ``(B, n, Px * Py)``.
 
     Where every pixel is a block of whole cells (the presets: 8 x 8 pixels over 16 x 16 or
-    80 x 80 cells) a pixel's count is the sum of its cells' occupancies (overlap = area);
-    otherwise two matrix products with the overlaps (``1 / area`` folded in)."""
+    80 x 80 cells) a pixel's count is the sum of its cells' occupancies (overlap = area):
+    the ``by`` cells of each row block summed on the nodes' own slice of ``occ`` (one read of
+    their beliefs, no copy), then the ``bx`` rows of a block added on that ``1 / by``
+    smaller result; otherwise two matrix products with the overlaps (``1 / area`` folded
+    in)."""
     B, M, _ = occ.shape
+    n = M if n is None else n
     nx, ny = grid.shape
     _, ox = _overlaps(ex0[None], ex1[None], grid.cell[0], nx, nx)  # (1, Px, nx)
     _, oy = _overlaps(ey0[None], ey1[None], grid.cell[1], ny, ny)
@@ -74,13 +80,14 @@ def spread_global(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1) -> torc
     bx, by = _blocks(ox, grid.cell[0]), _blocks(oy, grid.cell[1])
     if bx and by:
         px, py = nx // bx, ny // by
-        t = occ.reshape(B * M * nx * py, by).sum(-1).reshape(B * M * px, bx, py)
+        t = occ.view(B, M, nx * py, by)[:, :n].sum(-1).view(B * n * px, bx, py)
         acc = t[:, 0]
         for k in range(1, bx):
             acc = acc + t[:, k]
-        return acc.reshape(B, M, px * py)
-    t = torch.matmul(occ.reshape(B * M * nx, ny), oy.transpose(0, 1))  # (B M nx, Py)
-    return torch.matmul(ox / grid.area, t.reshape(B * M, nx, -1)).reshape(B, M, -1)
+        return acc.reshape(B, n, px * py)
+    occ = occ[:, :n].reshape(B * n * nx, ny)
+    t = torch.matmul(occ, oy.transpose(0, 1))  # (B n nx, Py)
+    return torch.matmul(ox / grid.area, t.reshape(B * n, nx, -1)).reshape(B, n, -1)
 
 
 def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t: torch.Tensor,
@@ -131,8 +138,7 @@ def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t:
     gy0 = torch.arange(gy, device=dev, dtype=dt) * sy
     for name, grid, occ in (("global_targets", spec.target, P_all),
                             ("global_hazards", spec.hazard, R_all)):
-        out[..., lay[name].slice] = spread_global(grid, occ, gx0, gx0 + sx, gy0, gy0 + sy
-                                                  )[:, :N]
+        out[..., lay[name].slice] = spread_global(grid, occ, gx0, gx0 + sx, gy0, gy0 + sy, N)
     st = out[..., lay["state"].slice]
     st[..., 0] = q[..., 0] / c.width
     st[..., 1] = q[..., 1] / c.height
