@@ -185,22 +185,31 @@ def _mb_moments(q: torch.Tensor, pm: torch.Tensor, lg: torch.Tensor, h: torch.Te
     complex exponential per node); the factors are ``(pm v^j) u^l`` (one broadcast complex
     product) plus the real ``q`` added to their real part in place (a complex ``addcmul``
     with broadcasting takes no vectorized path in torch: ~20 ns per entry against ~2)."""
+    R, W = lg.shape
+    dt = torch.complex128 if lg.dtype == torch.float64 else torch.complex64
     ang = h[:, None] * lg
-    u = _complex(torch.cos(ang), -torch.sin(ang))
-    lo = [torch.ones_like(u), u]
-    for _ in range(6):
-        lo.append(lo[-1] * u)
-    v = lo[-1] * u
+    # u^l (l < 8) and v^j (v = u^8), each power written into its slot of one buffer
+    lo = torch.empty((R, 8, W), dtype=dt, device=lg.device)
+    lo[:, 0] = 1.0
+    lr = torch.view_as_real(lo)
+    torch.cos(ang, out=lr[:, 1, :, 0])
+    torch.sin(ang, out=lr[:, 1, :, 1])
+    lr[:, 1, :, 1].neg_()
+    u = lo[:, 1]
+    for k in range(2, 8):
+        torch.mul(lo[:, k - 1], u, out=lo[:, k])
     n_hi = -(-n // 8)
-    hi = [torch.ones_like(u), v]
-    for _ in range(n_hi - 2):
-        hi.append(hi[-1] * v)
-    pm_hi = torch.stack(hi[:n_hi], dim=1)  # (R, n_hi, W)
+    pm_hi = torch.empty((R, n_hi, W), dtype=dt, device=lg.device)
+    pm_hi[:, 0] = 1.0
+    if n_hi > 1:
+        torch.mul(lo[:, 7], u, out=pm_hi[:, 1])
+        v = pm_hi[:, 1]
+        for j in range(2, n_hi):
+            torch.mul(pm_hi[:, j - 1], v, out=pm_hi[:, j])
     torch.view_as_real(pm_hi).mul_(pm[:, None, :, None])
-    lo_t = torch.stack(lo, dim=1)  # (R, 8, W)
-    f = pm_hi[:, :, None, :] * lo_t[:, None, :, :]
+    f = pm_hi[:, :, None, :] * lo[:, None, :, :]
     torch.view_as_real(f)[..., 0].add_(q[:, None, None, :])
-    return torch.prod(f, dim=-1).reshape(q.shape[0], n_hi * 8)[:, :n]
+    return torch.prod(f, dim=-1).reshape(R, n_hi * 8)[:, :n]
 
 
 def _y_plan(y: np.ndarray) -> tuple[float, np.ndarray, list]:
@@ -293,17 +302,23 @@ def _block_moments(rule: InformationRule, p: torch.Tensor, lg: torch.Tensor,
     """The moments of rows ``p, lg (R, W)`` (``h_row (R,)`` their Mellin-Barnes spacing):
     ``e_int (R, 8)``, ``e_t (R, T)``, ``e_y (R, Y)`` (complex), ``e_mb (R, n_mb)`` (complex)
     and ``E[a log a] (R,)``, the only parts of the reward with a window axis."""
+    R, W = p.shape
     b = torch.exp(lg)
     q = 1.0 - p
-    # real exponents: 1..8 by repeated multiplication of (1 - mu), then the Abel-Plana nodes t
-    powers = [b]
-    for _ in range(len(rule.kk) - 1):
-        powers.append(powers[-1] * b)
-    e_int = torch.prod(_affine(q, p, torch.stack(powers, dim=1)), dim=-1)
-    e_t = torch.prod(_affine(q, p, torch.exp(rule.t[None, :, None] * lg[:, None, :])), dim=-1)
+    # real exponents: 1..8 by repeated multiplication of (1 - mu) into one buffer, then the
+    # Abel-Plana nodes t; the factors q + p b^s formed in place
+    K = len(rule.kk)
+    pw = torch.empty((R, K, W), dtype=p.dtype, device=p.device)
+    pw[:, 0] = b
+    for k in range(1, K):
+        torch.mul(pw[:, k - 1], b, out=pw[:, k])
+    pz = p * pw[:, K - 1]
+    e_int = torch.prod(pw.mul_(p[:, None, :]).add_(q[:, None, :]), dim=-1)
+    x = torch.mul(rule.t[None, :, None], lg[:, None, :])
+    e_t = torch.prod(x.exp_().mul_(p[:, None, :]).add_(q[:, None, :]), dim=-1)
     # complex exponents: 8 + i y (Abel-Plana, imaginary part), and the Mellin-Barnes nodes
     # -s_k: (1 - mu)^{-s} = (1 - mu)^{1 + sigma} e^{-i tau_k log(1 - mu)}
-    e_y = _y_moments(rule, q, p * powers[-1], lg)
+    e_y = _y_moments(rule, q, pz, lg)
     mag = torch.exp((1.0 + quad.MB_SIGMA) * lg)
     e_mb = _mb_moments(q, p * mag, lg, h_row, n_mb)
     f1 = q + p * b
