@@ -92,7 +92,8 @@ class VmasCase:
 PHASES = (
     ("reward (information.reading_information)", "vector/information.py", "reading_information"),
     ("model rows (rows.local_rows)", "vector/rows.py", "local_rows"),
-    ("incorporate: quiet update", "vector/update.py", ("quiet_update", "quiet_update_by_readings")),
+    ("incorporate: quiet update", "vector/update.py",
+     ("quiet_update", "quiet_update_by_readings", "quiet_update_in_rounds")),
     ("incorporate: event update", "vector/update.py", "event_update"),
     ("observe (rasters)", "vector/observe.py", "observe"),
     ("communicate (comms.route)", "vector/comms.py", "route"),

@@ -39,6 +39,7 @@ from hazard_search_env.vector.information import InformationRule, reading_inform
 from hazard_search_env.vector.metrics import episode_metrics
 from hazard_search_env.vector.observe import observe
 from hazard_search_env.vector.random import PURPOSE, uniform
+from hazard_search_env.vector.raster import GlobalRaster, block_shape
 from hazard_search_env.vector.rows import Rows, local_rows
 from hazard_search_env.vector.spec import VecSpec
 from hazard_search_env.vector.truth import draw_truth, sense, starts
@@ -198,6 +199,11 @@ class VecHazardSearchEnv:
         self._scratch_t, self._scratch_h = (
             torch.zeros(1 if _in_rounds(g) else E * (N + 1) * g.n_cells + 1, dtype=dtype,
                         device=dev) for g in (spec.target, spec.hazard))
+        # the global rasters of the grids updated in rounds, kept where beliefs changed
+        self._rasters = tuple(
+            GlobalRaster(g, spec.global_shape, E, N + 1, dev)
+            if _in_rounds(g) and block_shape(g, spec.global_shape) else None
+            for g in (spec.target, spec.hazard))
         self._start = starts(spec)
         self.targets = torch.zeros((E, config.max_targets, 2), dtype=f64, device=dev)
         self.target_mask = torch.zeros((E, config.max_targets), dtype=torch.bool, device=dev)
@@ -268,6 +274,9 @@ class VecHazardSearchEnv:
             a[idx] = 0
         self.P[idx] = self._p0
         self.R[idx] = self._r0
+        for raster, belief in zip(self._rasters, (self.P, self.R), strict=True):
+            if raster is not None:
+                raster.full(belief, idx)
         self.held[idx] = -1
         self.log_z[idx] = False
         self.log_f[idx] = False
@@ -457,27 +466,32 @@ class VecHazardSearchEnv:
         tabs = self._delivered_rows(d, trow, hrow)
         tab_t, tab_h, src = tabs[:3]
         readings = tabs[2:]
+        # the kept global rasters follow every write of the updates
+        rt, rh = (None if r is None else r.add for r in self._rasters)
         # hazards: every delivered reading is a no-event (f = 0); notices are events (the
         # failure site is this step's position: the reward's rows)
-        self._quiet(Rf, self._scratch_h, spec.hazard, d, tab_h, readings, None)
+        self._quiet(Rf, self._scratch_h, spec.hazard, d, tab_h, readings, None, rh)
         if d.notice_env.numel():
             (nr,) = self._reading_rows(d.notice_env, d.notice_sender, d.notice_step,
                                        [(spec.hazard, self._hpat, hrow)])
             event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
-                         1.0 - c.p_f)
+                         1.0 - c.p_f, on_change=rh)
         # the detections masked out rather than compacted (no copy of the quiet rows)
-        self._quiet(Pf, self._scratch_t, spec.target, d, tab_t, readings, ~zz)
+        self._quiet(Pf, self._scratch_t, spec.target, d, tab_t, readings, ~zz, rt)
         tr = _take([tab_t], src[zz])
         event_update(Pf, spec.target, d.node[zz], tr.ix0, tr.iy0, tr.cells, tr.values,
-                     1.0 - c.p_fp)
+                     1.0 - c.p_fp, on_change=rt)
 
-    def _quiet(self, belief, scratch, grid, d, tab: Rows, readings, mask) -> None:
+    def _quiet(self, belief, scratch, grid, d, tab: Rows, readings, mask,
+               on_change=None) -> None:
         """The no-event update of ``belief`` (flat ``(nodes, m)``) by the deliveries ``d``
         (those of ``mask``): by readings (:func:`.update.quiet_update_by_readings`, one
         ``log1p`` per reading and a batched product with the deliveries) where the
         environments' reading-by-cell tables are no larger than the deliveries' windows and
         the model stays below 1 (finite logs), else per delivery; on grids of more than
-        :data:`ROUNDS_RATIO` windows' cells in rounds (:func:`.update.quiet_update_in_rounds`)."""
+        :data:`ROUNDS_RATIO` windows' cells in rounds (:func:`.update.quiet_update_in_rounds`;
+        ``on_change``, the kept raster's ``add``, gets its writes: only grids in rounds keep
+        one)."""
         src, env_r, local, n_local = readings
         E, M = self.num_envs, self.n_robots + 1
         K, w = src.numel(), tab.cells.shape[-1]
@@ -487,7 +501,7 @@ class VecHazardSearchEnv:
             k = src if mask is None else src[mask]
             tr = _take([tab], k)
             quiet_update_in_rounds(belief, d.node if mask is None else d.node[mask], tr.cells,
-                                   tr.values)
+                                   tr.values, on_change)
             return
         if grid.peak < 1.0 and E * n_local * grid.n_cells <= K * w:
             quiet_update_by_readings(belief.view(E, M, grid.n_cells), env_r, local, n_local,
@@ -507,6 +521,9 @@ class VecHazardSearchEnv:
             self.P[fe, fi] = self.P[fe, N]
             self.R[fe, fi] = self.R[fe, N]
             self.arrived[fe, fi] = self.arrived[fe, N]
+            for raster in self._rasters:
+                if raster is not None:
+                    raster.copy_nodes(fe, fi, N)
         base = self.spec.tensor(self.spec.base, torch.float64)
         self.q = torch.where(fm, base, self.q)
         self.incarnation += failed.to(torch.int64)
@@ -519,7 +536,8 @@ class VecHazardSearchEnv:
         N = self.n_robots
         del N
         return observe(self.spec, self.P, self.R, self.q.to(self.dtype), self.t, self.birth,
-                       self.obs_dtype)
+                       self.obs_dtype,
+                       tuple(None if r is None else r.value for r in self._rasters))
 
     def entropy(self) -> torch.Tensor:
         """``sum_j h(p_j)`` per node (robots, then the base), ``(E, N + 1)`` nats."""

@@ -91,12 +91,14 @@ def spread_global(grid: GridSpec, occ: torch.Tensor, ex0, ex1, ey0, ey1,
 
 
 def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t: torch.Tensor,
-            birth: torch.Tensor, out_dtype: torch.dtype = torch.float32) -> torch.Tensor:
+            birth: torch.Tensor, out_dtype: torch.dtype = torch.float32,
+            global_rasters: tuple = (None, None)) -> torch.Tensor:
     """Observations ``(B, N, size)`` of robots at ``q (B, N, 2)`` with beliefs ``P (B, N, m_t)``
     and ``R (B, N, m_h)`` (or ``(B, M > N, m)`` with the robots first, e.g. the env's ``P``
     with the base station last: no copy of the robots' slice), clipped to ``[0, max_targets +
     n_robots + 1]`` like the single env's (computed in the spec's dtype, returned in
-    ``out_dtype``)."""
+    ``out_dtype``).  ``global_rasters``: the target and hazard global rasters ``(B, M, gx *
+    gy)`` where kept up to date (:class:`.raster.GlobalRaster`), ``None`` to compute them."""
     c = spec.config
     lay = spec.layout
     B, N, _ = q.shape
@@ -136,9 +138,10 @@ def observe(spec: VecSpec, P: torch.Tensor, R: torch.Tensor, q: torch.Tensor, t:
     sx, sy = c.width / gx, c.height / gy
     gx0 = torch.arange(gx, device=dev, dtype=dt) * sx
     gy0 = torch.arange(gy, device=dev, dtype=dt) * sy
-    for name, grid, occ in (("global_targets", spec.target, P_all),
-                            ("global_hazards", spec.hazard, R_all)):
-        out[..., lay[name].slice] = spread_global(grid, occ, gx0, gx0 + sx, gy0, gy0 + sy, N)
+    for name, grid, occ, kept in (("global_targets", spec.target, P_all, global_rasters[0]),
+                                  ("global_hazards", spec.hazard, R_all, global_rasters[1])):
+        out[..., lay[name].slice] = (kept[:, :N] if kept is not None else
+                                     spread_global(grid, occ, gx0, gx0 + sx, gy0, gy0 + sy, N))
     st = out[..., lay["state"].slice]
     st[..., 0] = q[..., 0] / c.width
     st[..., 1] = q[..., 1] / c.height

@@ -95,7 +95,7 @@ def quiet_update_by_readings(belief: torch.Tensor, env_r: torch.Tensor, local: t
 
 
 def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torch.Tensor,
-                           values: torch.Tensor) -> None:
+                           values: torch.Tensor, on_change=None) -> None:
     """:func:`quiet_update` as one Bayes step per delivery, ``p' = p b / (1 - p + p b)``
     with ``b = 1 - v``, for grids much larger than a window (``large``'s 80 x 80 cells).
 
@@ -105,7 +105,8 @@ def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torc
     with no ``(nodes, m)`` scratch (whose index-add, read-back and clearing were three more
     passes over scattered memory).  The composition of the steps is the product of the
     ``1 - v`` (the batch update of eq. 10), to rounding; the order is the deliveries', so an
-    environment's result depends on its own deliveries only.
+    environment's result depends on its own deliveries only.  ``on_change(flat, delta)``,
+    if given, gets every changed entry once with its change (for :mod:`.raster`).
     """
     K, w = cells.shape
     if K == 0:
@@ -131,7 +132,10 @@ def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torc
         f, vr = flat[rows].reshape(-1), v[rows].reshape(-1)
         pj = view[f]
         b = 1.0 - vr
-        view.scatter_(0, f, torch.where(vr > 0.0, pj * b / (1.0 - pj + pj * b), pj))
+        new = torch.where(vr > 0.0, pj * b / (1.0 - pj + pj * b), pj)
+        view.scatter_(0, f, new)
+        if on_change is not None:  # the substituted duplicates counted once (their own)
+            on_change(f, torch.where(used[rows].reshape(-1), new - pj, torch.zeros_like(pj)))
 
 
 _SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 << g)],
@@ -139,7 +143,8 @@ _SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 <
 
 
 def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.Tensor,
-           iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float) -> None:
+           iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float,
+           on_change=None) -> None:
     """Groups of exactly ``g`` events: ``node (G,)``, windows ``ix0, iy0 (G, g)``,
     ``cells, vals (G, g, w)``; in place (:func:`.factored._joint_events`)."""
     G, g, w = cells.shape
@@ -180,21 +185,27 @@ def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.
     num = torch.einsum("gs,gse->ge", coef, torch.exp(log_big_b - t))
     new = torch.clamp(pj * num / z[:, None], 0.0, 1.0)
     write = rep & ~split[:, None]
-    belief.view(-1)[flat[write]] = new[write].to(belief.dtype)
+    at, val = flat[write], new[write].to(belief.dtype)
+    if on_change is not None:
+        on_change(at, val - belief.view(-1)[at])
+    belief.view(-1)[at] = val
     if bool(split.any()):
         k = torch.nonzero(split).reshape(-1)
         half = g // 2
         for sl in (slice(0, half), slice(half, g)):
-            _joint(belief, grid, node[k], ix0[k, sl], iy0[k, sl], cells[k, sl], vals[k, sl], c)
+            _joint(belief, grid, node[k], ix0[k, sl], iy0[k, sl], cells[k, sl], vals[k, sl], c,
+                   on_change)
 
 
 def event_update(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.Tensor,
-                 iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float) -> None:
+                 iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float,
+                 on_change=None) -> None:
     """Apply event readings in place, ``node (K,)`` sorted so that each node's events are
     consecutive and in key order; windows ``ix0, iy0 (K,)``, ``cells, vals (K, w)``.
 
     Round ``r`` applies every node's ``r``-th group of :data:`EVENT_GROUP` events; within a
     round, groups are bucketed by their size ``g`` (``2^g`` subsets each).
+    ``on_change(flat, delta)``, if given, gets every write with its change (:mod:`.raster`).
     """
     K = node.numel()
     if K == 0:
@@ -216,4 +227,5 @@ def event_update(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: 
             if heads.numel() == 0:
                 continue
             idx = heads[:, None] + torch.arange(g, device=node.device)[None, :]
-            _joint(belief, grid, node[heads], ix0[idx], iy0[idx], cells[idx], vals[idx], c)
+            _joint(belief, grid, node[heads], ix0[idx], iy0[idx], cells[idx], vals[idx], c,
+                   on_change)
