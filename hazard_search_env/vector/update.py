@@ -84,14 +84,19 @@ def quiet_update_by_readings(belief: torch.Tensor, env_r: torch.Tensor, local: t
     lv = torch.where(ok, torch.log1p(-values), torch.zeros_like(values))
     col = torch.where(ok, cells, torch.full_like(cells, m))  # off-grid or v = 0: spare column
     logs = torch.zeros((E, n_local, m + 1), dtype=belief.dtype, device=belief.device)
-    logs[env_r[:, None], local[:, None], col] = lv  # a window's cells are distinct
+    # a window's cells are distinct: one flat scatter (not a three-index put)
+    row = (env_r * n_local + local) * (m + 1)
+    logs.view(-1).scatter_(0, (row[:, None] + col).reshape(-1), lv.reshape(-1))
     a = torch.zeros((E, M, n_local), dtype=belief.dtype, device=belief.device)
     one = torch.ones_like(src, dtype=belief.dtype) if mask is None else mask.to(belief.dtype)
-    a[env, node, local[src]] = one
+    a.view(-1).scatter_(0, (env * M + node) * n_local + local[src], one)
     s = torch.bmm(a, logs[..., :m])
-    b = torch.exp(s)
-    new = belief * b / (1.0 - belief + belief * b)
-    belief.copy_(torch.where(s != 0.0, new, belief))
+    touched = s != 0.0
+    # p b / (1 - p + p b) in place on the (E, M, m) temporaries
+    b = s.exp_()
+    pb = b.mul_(belief)
+    new = pb.div_((1.0 - belief).add_(pb))
+    belief.copy_(torch.where(touched, new, belief))
 
 
 def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torch.Tensor,
@@ -124,18 +129,20 @@ def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torc
     new_node[1:] = node[1:] != node[:-1]
     ar = torch.arange(K, device=node.device)
     rank = ar - torch.cummax(torch.where(new_node, ar, torch.zeros_like(ar)), 0).values
+    # the rows in round order once: each round is then a contiguous slice
     order = torch.argsort(rank, stable=True)
+    flat, v, used = flat[order].reshape(-1), v[order].reshape(-1), used[order].reshape(-1)
     start = 0
     for n in torch.bincount(rank).tolist():
-        rows = order[start:start + n]
+        sl = slice(start * w, (start + n) * w)
         start += n
-        f, vr = flat[rows].reshape(-1), v[rows].reshape(-1)
+        f, vr = flat[sl], v[sl]
         pj = view[f]
         b = 1.0 - vr
         new = torch.where(vr > 0.0, pj * b / (1.0 - pj + pj * b), pj)
         view.scatter_(0, f, new)
         if on_change is not None:  # the substituted duplicates counted once (their own)
-            on_change(f, torch.where(used[rows].reshape(-1), new - pj, torch.zeros_like(pj)))
+            on_change(f, torch.where(used[sl], new - pj, torch.zeros_like(pj)))
 
 
 _SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 << g)],
