@@ -37,9 +37,8 @@ from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.vector.comms import disk, replace, route, route_multihop
 from hazard_search_env.vector.information import InformationRule, reading_information
 from hazard_search_env.vector.metrics import episode_metrics
-from hazard_search_env.vector.observe import observe
+from hazard_search_env.vector.observe import GlobalRaster, block_shape, observe
 from hazard_search_env.vector.random import PURPOSE, uniform
-from hazard_search_env.vector.raster import GlobalRaster, block_shape
 from hazard_search_env.vector.rows import Rows, local_rows
 from hazard_search_env.vector.spec import VecSpec
 from hazard_search_env.vector.truth import draw_truth, sense, starts

@@ -108,10 +108,11 @@ def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torc
     :func:`quiet_update`.  Round ``r`` applies every node's ``r``-th delivery: within a round
     no two entries share a (node, cell), so each is one gather and one scatter of the belief,
     with no ``(nodes, m)`` scratch (whose index-add, read-back and clearing were three more
-    passes over scattered memory).  The composition of the steps is the product of the
-    ``1 - v`` (the batch update of eq. 10), to rounding; the order is the deliveries', so an
-    environment's result depends on its own deliveries only.  ``on_change(flat, delta)``,
-    if given, gets every changed entry once with its change (for :mod:`.raster`).
+    passes over scattered memory).  The steps compose to the product of the ``1 - v`` (the
+    exact no-event update of the readings of eqs. 2-3), to rounding; the order is the
+    deliveries', so an environment's result depends on its own deliveries only.
+    ``on_change(flat, delta)``, if given, gets every changed entry once with its change (for
+    :class:`.observe.GlobalRaster`).
     """
     K, w = cells.shape
     if K == 0:
@@ -212,7 +213,8 @@ def event_update(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: 
 
     Round ``r`` applies every node's ``r``-th group of :data:`EVENT_GROUP` events; within a
     round, groups are bucketed by their size ``g`` (``2^g`` subsets each).
-    ``on_change(flat, delta)``, if given, gets every write with its change (:mod:`.raster`).
+    ``on_change(flat, delta)``, if given, gets every write with its change
+    (:class:`.observe.GlobalRaster`).
     """
     K = node.numel()
     if K == 0:
