@@ -37,7 +37,7 @@ from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.vector.comms import disk, replace, route, route_multihop
 from hazard_search_env.vector.information import InformationRule, reading_information
 from hazard_search_env.vector.metrics import episode_metrics
-from hazard_search_env.vector.observe import observe
+from hazard_search_env.vector.observe import GlobalRaster, block_shape, observe
 from hazard_search_env.vector.random import PURPOSE, uniform
 from hazard_search_env.vector.rows import Rows, local_rows
 from hazard_search_env.vector.spec import VecSpec
@@ -46,11 +46,22 @@ from hazard_search_env.vector.update import (
     event_update,
     quiet_update,
     quiet_update_by_readings,
+    quiet_update_in_rounds,
 )
 
 __all__ = ["VecHazardSearchEnv", "make_vec"]
 
 _METRICS = ("end", "every", "never")
+
+#: Grids of more than this many windows' cells take the quiet update in rounds
+#: (:func:`.update.quiet_update_in_rounds`): a choice by the config alone, so an environment's
+#: bits do not depend on the batch beside it.
+ROUNDS_RATIO = 8
+
+
+def _in_rounds(grid) -> bool:
+    """Whether ``grid``'s quiet update is :func:`.update.quiet_update_in_rounds`."""
+    return grid.n_cells > ROUNDS_RATIO * grid.n_window
 
 
 def make_vec(num_envs: int, scenario: str = "paper", *, device: str | torch.device = "cpu",
@@ -183,8 +194,15 @@ class VecHazardSearchEnv:
         # arrival of robot i's reading of step s at node j: 2 t + phase (phase 0: the node's
         # own reading or a failure notice, 1: Alg. 1's exchange), -1 never (the bridge's logs)
         self.arrived = torch.full((E, N + 1, N, L), -1, dtype=torch.int32, device=dev)
-        self._scratch_t = torch.zeros(E * (N + 1) * mt + 1, dtype=dtype, device=dev)
-        self._scratch_h = torch.zeros(E * (N + 1) * mh + 1, dtype=dtype, device=dev)
+        # the per-delivery quiet update's sums (not used by grids updated in rounds)
+        self._scratch_t, self._scratch_h = (
+            torch.zeros(1 if _in_rounds(g) else E * (N + 1) * g.n_cells + 1, dtype=dtype,
+                        device=dev) for g in (spec.target, spec.hazard))
+        # the global rasters of the grids updated in rounds, kept where beliefs changed
+        self._rasters = tuple(
+            GlobalRaster(g, spec.global_shape, E, N + 1, dev)
+            if _in_rounds(g) and block_shape(g, spec.global_shape) else None
+            for g in (spec.target, spec.hazard))
         self._start = starts(spec)
         self.targets = torch.zeros((E, config.max_targets, 2), dtype=f64, device=dev)
         self.target_mask = torch.zeros((E, config.max_targets), dtype=torch.bool, device=dev)
@@ -255,6 +273,9 @@ class VecHazardSearchEnv:
             a[idx] = 0
         self.P[idx] = self._p0
         self.R[idx] = self._r0
+        for raster, belief in zip(self._rasters, (self.P, self.R), strict=True):
+            if raster is not None:
+                raster.full(belief, idx)
         self.held[idx] = -1
         self.log_z[idx] = False
         self.log_f[idx] = False
@@ -444,30 +465,42 @@ class VecHazardSearchEnv:
         tabs = self._delivered_rows(d, trow, hrow)
         tab_t, tab_h, src = tabs[:3]
         readings = tabs[2:]
+        # the kept global rasters follow every write of the updates
+        rt, rh = (None if r is None else r.add for r in self._rasters)
         # hazards: every delivered reading is a no-event (f = 0); notices are events (the
         # failure site is this step's position: the reward's rows)
-        self._quiet(Rf, self._scratch_h, spec.hazard, d, tab_h, readings, None)
+        self._quiet(Rf, self._scratch_h, spec.hazard, d, tab_h, readings, None, rh)
         if d.notice_env.numel():
             (nr,) = self._reading_rows(d.notice_env, d.notice_sender, d.notice_step,
                                        [(spec.hazard, self._hpat, hrow)])
             event_update(Rf, spec.hazard, d.notice_node, nr.ix0, nr.iy0, nr.cells, nr.values,
-                         1.0 - c.p_f)
+                         1.0 - c.p_f, on_change=rh)
         # the detections masked out rather than compacted (no copy of the quiet rows)
-        self._quiet(Pf, self._scratch_t, spec.target, d, tab_t, readings, ~zz)
+        self._quiet(Pf, self._scratch_t, spec.target, d, tab_t, readings, ~zz, rt)
         tr = _take([tab_t], src[zz])
         event_update(Pf, spec.target, d.node[zz], tr.ix0, tr.iy0, tr.cells, tr.values,
-                     1.0 - c.p_fp)
+                     1.0 - c.p_fp, on_change=rt)
 
-    def _quiet(self, belief, scratch, grid, d, tab: Rows, readings, mask) -> None:
+    def _quiet(self, belief, scratch, grid, d, tab: Rows, readings, mask,
+               on_change=None) -> None:
         """The no-event update of ``belief`` (flat ``(nodes, m)``) by the deliveries ``d``
         (those of ``mask``): by readings (:func:`.update.quiet_update_by_readings`, one
         ``log1p`` per reading and a batched product with the deliveries) where the
         environments' reading-by-cell tables are no larger than the deliveries' windows and
-        the model stays below 1 (finite logs), else per delivery."""
+        the model stays below 1 (finite logs), else per delivery; on grids of more than
+        :data:`ROUNDS_RATIO` windows' cells in rounds (:func:`.update.quiet_update_in_rounds`;
+        ``on_change``, the kept raster's ``add``, gets its writes: only grids in rounds keep
+        one)."""
         src, env_r, local, n_local = readings
         E, M = self.num_envs, self.n_robots + 1
         K, w = src.numel(), tab.cells.shape[-1]
         if K == 0:
+            return
+        if _in_rounds(grid):
+            k = src if mask is None else src[mask]
+            tr = _take([tab], k)
+            quiet_update_in_rounds(belief, d.node if mask is None else d.node[mask], tr.cells,
+                                   tr.values, on_change)
             return
         if grid.peak < 1.0 and E * n_local * grid.n_cells <= K * w:
             quiet_update_by_readings(belief.view(E, M, grid.n_cells), env_r, local, n_local,
@@ -487,6 +520,9 @@ class VecHazardSearchEnv:
             self.P[fe, fi] = self.P[fe, N]
             self.R[fe, fi] = self.R[fe, N]
             self.arrived[fe, fi] = self.arrived[fe, N]
+            for raster in self._rasters:
+                if raster is not None:
+                    raster.copy_nodes(fe, fi, N)
         base = self.spec.tensor(self.spec.base, torch.float64)
         self.q = torch.where(fm, base, self.q)
         self.incarnation += failed.to(torch.int64)
@@ -499,7 +535,8 @@ class VecHazardSearchEnv:
         N = self.n_robots
         del N
         return observe(self.spec, self.P, self.R, self.q.to(self.dtype), self.t, self.birth,
-                       self.obs_dtype)
+                       self.obs_dtype,
+                       tuple(None if r is None else r.value for r in self._rasters))
 
     def entropy(self) -> torch.Tensor:
         """``sum_j h(p_j)`` per node (robots, then the base), ``(E, N + 1)`` nats."""

@@ -18,7 +18,7 @@ import torch
 from hazard_search_env.beliefs.factored.belief import EVENT_GROUP
 from hazard_search_env.vector.spec import GridSpec
 
-__all__ = ["quiet_update", "quiet_update_by_readings", "event_update"]
+__all__ = ["quiet_update", "quiet_update_by_readings", "quiet_update_in_rounds", "event_update"]
 
 
 def quiet_update(belief: torch.Tensor, scratch: torch.Tensor, node: torch.Tensor,
@@ -84,14 +84,66 @@ def quiet_update_by_readings(belief: torch.Tensor, env_r: torch.Tensor, local: t
     lv = torch.where(ok, torch.log1p(-values), torch.zeros_like(values))
     col = torch.where(ok, cells, torch.full_like(cells, m))  # off-grid or v = 0: spare column
     logs = torch.zeros((E, n_local, m + 1), dtype=belief.dtype, device=belief.device)
-    logs[env_r[:, None], local[:, None], col] = lv  # a window's cells are distinct
+    # a window's cells are distinct: one flat scatter (not a three-index put)
+    row = (env_r * n_local + local) * (m + 1)
+    logs.view(-1).scatter_(0, (row[:, None] + col).reshape(-1), lv.reshape(-1))
     a = torch.zeros((E, M, n_local), dtype=belief.dtype, device=belief.device)
     one = torch.ones_like(src, dtype=belief.dtype) if mask is None else mask.to(belief.dtype)
-    a[env, node, local[src]] = one
+    a.view(-1).scatter_(0, (env * M + node) * n_local + local[src], one)
     s = torch.bmm(a, logs[..., :m])
-    b = torch.exp(s)
-    new = belief * b / (1.0 - belief + belief * b)
-    belief.copy_(torch.where(s != 0.0, new, belief))
+    touched = s != 0.0
+    # p b / (1 - p + p b) in place on the (E, M, m) temporaries
+    b = s.exp_()
+    pb = b.mul_(belief)
+    new = pb.div_((1.0 - belief).add_(pb))
+    belief.copy_(torch.where(touched, new, belief))
+
+
+def quiet_update_in_rounds(belief: torch.Tensor, node: torch.Tensor, cells: torch.Tensor,
+                           values: torch.Tensor, on_change=None) -> None:
+    """:func:`quiet_update` as one Bayes step per delivery, ``p' = p b / (1 - p + p b)``
+    with ``b = 1 - v``, for grids much larger than a window (``large``'s 80 x 80 cells).
+
+    ``node (K,)`` sorted (each node's deliveries consecutive), ``cells, values (K, w)`` as in
+    :func:`quiet_update`.  Round ``r`` applies every node's ``r``-th delivery: within a round
+    no two entries share a (node, cell), so each is one gather and one scatter of the belief,
+    with no ``(nodes, m)`` scratch (whose index-add, read-back and clearing were three more
+    passes over scattered memory).  The steps compose to the product of the ``1 - v`` (the
+    exact no-event update of the readings of eqs. 2-3), to rounding; the order is the
+    deliveries', so an environment's result depends on its own deliveries only.
+    ``on_change(flat, delta)``, if given, gets every changed entry once with its change (for
+    :class:`.observe.GlobalRaster`).
+    """
+    K, w = cells.shape
+    if K == 0:
+        return
+    m = belief.shape[1]
+    view = belief.view(-1)
+    # entries off the grid or with v = 0 stand in for an on-grid entry of their row (the
+    # row's largest label, the robot's own cell at worst): duplicates then write equal values
+    used = (cells >= 0) & (values > 0.0)
+    rep = torch.argmax(cells, dim=1, keepdim=True).expand(K, w)
+    col = torch.where(used, torch.arange(w, device=cells.device).expand(K, w), rep)
+    flat = node[:, None] * m + torch.gather(cells, 1, col)
+    v = torch.gather(values, 1, col)
+    new_node = torch.ones(K, dtype=torch.bool, device=node.device)
+    new_node[1:] = node[1:] != node[:-1]
+    ar = torch.arange(K, device=node.device)
+    rank = ar - torch.cummax(torch.where(new_node, ar, torch.zeros_like(ar)), 0).values
+    # the rows in round order once: each round is then a contiguous slice
+    order = torch.argsort(rank, stable=True)
+    flat, v, used = flat[order].reshape(-1), v[order].reshape(-1), used[order].reshape(-1)
+    start = 0
+    for n in torch.bincount(rank).tolist():
+        sl = slice(start * w, (start + n) * w)
+        start += n
+        f, vr = flat[sl], v[sl]
+        pj = view[f]
+        b = 1.0 - vr
+        new = torch.where(vr > 0.0, pj * b / (1.0 - pj + pj * b), pj)
+        view.scatter_(0, f, new)
+        if on_change is not None:  # the substituted duplicates counted once (their own)
+            on_change(f, torch.where(used[sl], new - pj, torch.zeros_like(pj)))
 
 
 _SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 << g)],
@@ -99,7 +151,8 @@ _SUBSETS = {g: torch.tensor([[(s >> i) & 1 for i in range(g)] for s in range(1 <
 
 
 def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.Tensor,
-           iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float) -> None:
+           iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float,
+           on_change=None) -> None:
     """Groups of exactly ``g`` events: ``node (G,)``, windows ``ix0, iy0 (G, g)``,
     ``cells, vals (G, g, w)``; in place (:func:`.factored._joint_events`)."""
     G, g, w = cells.shape
@@ -140,21 +193,28 @@ def _joint(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.
     num = torch.einsum("gs,gse->ge", coef, torch.exp(log_big_b - t))
     new = torch.clamp(pj * num / z[:, None], 0.0, 1.0)
     write = rep & ~split[:, None]
-    belief.view(-1)[flat[write]] = new[write].to(belief.dtype)
+    at, val = flat[write], new[write].to(belief.dtype)
+    if on_change is not None:
+        on_change(at, val - belief.view(-1)[at])
+    belief.view(-1)[at] = val
     if bool(split.any()):
         k = torch.nonzero(split).reshape(-1)
         half = g // 2
         for sl in (slice(0, half), slice(half, g)):
-            _joint(belief, grid, node[k], ix0[k, sl], iy0[k, sl], cells[k, sl], vals[k, sl], c)
+            _joint(belief, grid, node[k], ix0[k, sl], iy0[k, sl], cells[k, sl], vals[k, sl], c,
+                   on_change)
 
 
 def event_update(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: torch.Tensor,
-                 iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float) -> None:
+                 iy0: torch.Tensor, cells: torch.Tensor, vals: torch.Tensor, c: float,
+                 on_change=None) -> None:
     """Apply event readings in place, ``node (K,)`` sorted so that each node's events are
     consecutive and in key order; windows ``ix0, iy0 (K,)``, ``cells, vals (K, w)``.
 
     Round ``r`` applies every node's ``r``-th group of :data:`EVENT_GROUP` events; within a
     round, groups are bucketed by their size ``g`` (``2^g`` subsets each).
+    ``on_change(flat, delta)``, if given, gets every write with its change
+    (:class:`.observe.GlobalRaster`).
     """
     K = node.numel()
     if K == 0:
@@ -176,4 +236,5 @@ def event_update(belief: torch.Tensor, grid: GridSpec, node: torch.Tensor, ix0: 
             if heads.numel() == 0:
                 continue
             idx = heads[:, None] + torch.arange(g, device=node.device)[None, :]
-            _joint(belief, grid, node[heads], ix0[idx], iy0[idx], cells[idx], vals[idx], c)
+            _joint(belief, grid, node[heads], ix0[idx], iy0[idx], cells[idx], vals[idx], c,
+                   on_change)
