@@ -249,10 +249,15 @@ def test_shipped_rl_model_loads_and_records_its_stages():
 
     pol = LearnedPolicy.load("models/rl_paper")
     meta = json.loads(Path("models/rl_paper/meta.json").read_text())
-    assert [s["stage"] for s in meta["stages"]][1] == "rl"
+    assert [s["stage"] for s in meta["stages"]][1:] == ["rl", "rl, continued"]
     assert meta["stages"][1]["agent_steps"] == 5_734_400
+    assert meta["agent_steps"] == meta["stages"][2]["agent_steps"] == 10_240_000 >= 10**7
     curve = Path("models/rl_paper/curve.csv").read_text().splitlines()
-    assert curve[0].startswith("rollout,agent_steps,ospa") and len(curve) == 13
+    assert curve[0].startswith("rollout,agent_steps,ospa") and len(curve) == 12
+    assert [int(r.split(",")[1]) for r in curve[1:]] == [5_120_000 + 512_000 * k
+                                                         for k in range(11)]
+    stage1 = Path("models/rl_paper/stage1_curve.csv").read_text().splitlines()
+    assert stage1[0].startswith("rollout,agent_steps,ospa") and len(stage1) == 13
     assert pol.net.self_dim == LearnedPolicy.load(MODEL).net.self_dim
 
 
