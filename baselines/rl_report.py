@@ -82,6 +82,15 @@ def baselines_on_validation(run: Path, policies: list[str], meta: dict,
     return got
 
 
+def _stage_label(run: Path) -> str:
+    """An earlier stage's legend entry: its directory and validation episodes."""
+    meta = run / "final" / "meta.json"
+    if meta.exists():
+        a = json.loads(meta.read_text())["args"]
+        return f"earlier stage: {run} ({a['eval_envs']} validation episodes, seed {a['eval_seed']})"
+    return f"earlier stage: {run}"
+
+
 def read_curve(run: Path) -> list[dict]:
     """A run's ``curve.csv`` rows as floats."""
     with open(run / "curve.csv", newline="") as fh:
@@ -133,8 +142,9 @@ def main(argv: list[str] | None = None) -> Path:
     n = len(next(iter(lines.values()))["ospa"]) if lines else a["eval_envs"]
     names = {(f"{p} (first {n} of them)" if n < a["eval_envs"] else p): lines[p]
              for p in policies}
-    before = {f"earlier stage: {d}": read_curve(Path(d)) for d in args.before}
-    start = "the clone" if not a.get("prior_agent_steps") else f"{a['init']}"
+    before = {_stage_label(Path(d)): read_curve(Path(d)) for d in args.before}
+    start = ("the clone" if not a.get("prior_agent_steps")
+             else f"an earlier stage's checkpoint, {a['prior_agent_steps']:,} agent-steps")
     out = Path(args.out) if args.out else run / "learning_curve.png"
     plot_curve(curve, names, out,
                f"{a['scenario']} (factored), {a['eval_envs']} validation episodes "
