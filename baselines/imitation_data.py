@@ -38,7 +38,7 @@ from agents.mi_gradient import MIGradientPolicy
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.env.parallel import HazardSearchParallelEnv
 
-__all__ = ["rollout", "rollout_job", "save_dataset", "load_dataset", "concat", "KEYS"]
+__all__ = ["rollout", "rollout_job", "as_arrays", "save_dataset", "load_dataset", "concat", "KEYS"]
 
 KEYS = ("x", "nbr", "count", "y", "explore", "seed", "t", "robot", "round")
 
@@ -88,7 +88,18 @@ def rollout(config: HazardSearchConfig, seed: int, learner: LearnedPolicy | None
             rows["round"].append(round_)
             n += 1
         obs, _, _, _, infos = env.step(actions)
-    data = {
+    data = as_arrays(rows, k_max)
+    ospa = float(np.mean([infos[a]["ospa"] for a in env.possible_agents]))
+    summary = {"seed": int(seed), "round": round_, "final_ospa": ospa,
+               "failures": int(env.world.failures.sum()), "labels": n,
+               "learner_share": driven / max(n, 1)}
+    return data, summary
+
+
+def as_arrays(rows: dict[str, list], k_max: int) -> dict:
+    """The dataset's arrays (``KEYS``, the table above) from per-row lists."""
+    n = len(rows["y"])
+    return {
         "x": np.asarray(rows["x"], dtype=np.float32),
         "nbr": np.asarray(rows["nbr"], dtype=np.float32).reshape(n, k_max, -1),
         "count": np.asarray(rows["count"], dtype=np.int16),
@@ -97,13 +108,8 @@ def rollout(config: HazardSearchConfig, seed: int, learner: LearnedPolicy | None
         "seed": np.asarray(rows["seed"], dtype=np.int32),
         "t": np.asarray(rows["t"], dtype=np.int16),
         "robot": np.asarray(rows["robot"], dtype=np.int16),
-        "round": np.full(n, round_, dtype=np.int16),
+        "round": np.asarray(rows["round"], dtype=np.int16),
     }
-    ospa = float(np.mean([infos[a]["ospa"] for a in env.possible_agents]))
-    summary = {"seed": int(seed), "round": round_, "final_ospa": ospa,
-               "failures": int(env.world.failures.sum()), "labels": n,
-               "learner_share": driven / max(n, 1)}
-    return data, summary
 
 
 def rollout_job(args: tuple) -> tuple[dict, dict]:

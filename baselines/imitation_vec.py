@@ -35,7 +35,7 @@ from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.vector.bridge import views
 from hazard_search_env.vector.env import VecHazardSearchEnv
 
-from .imitation_data import KEYS
+from .imitation_data import KEYS, as_arrays
 
 __all__ = ["rollout_vec", "episode_id"]
 
@@ -118,18 +118,7 @@ def rollout_vec(config: HazardSearchConfig, seed: int, num_envs: int,
         t += 1
         if bool((term | trunc).all()):
             break
-    n = len(rows["y"])
-    data = {
-        "x": np.asarray(rows["x"], dtype=np.float32),
-        "nbr": np.asarray(rows["nbr"], dtype=np.float32).reshape(n, k_max, -1),
-        "count": np.asarray(rows["count"], dtype=np.int16),
-        "y": np.asarray(rows["y"], dtype=np.float32),
-        "explore": np.asarray(rows["explore"], dtype=bool),
-        "seed": np.asarray(rows["seed"], dtype=np.int32),
-        "t": np.asarray(rows["t"], dtype=np.int16),
-        "robot": np.asarray(rows["robot"], dtype=np.int16),
-        "round": np.full(n, round_, dtype=np.int16),
-    }
+    data = as_arrays(rows, k_max)
     ospa = info["ospa"].to(torch.float64).mean(dim=1).cpu().numpy()
     team_ospa = team.ospa(torch.arange(E, device=vec.device))
     fails = vec.failures.sum(dim=1).cpu().numpy()
