@@ -16,8 +16,9 @@ episodes.
 
 The reference's decisions and the bridge dominate the cost, and both grow with the readings
 the beliefs hold: in ``large`` (32 robots) one environment's views took 0.03 s of CPU at step 1
-and 0.53 s at step 290 (``node_log`` rebuilds every node's log at every call), the reference's
-decisions 0.24 s and 0.9 s, against a few milliseconds per environment for the batched step.
+and 0.08-0.13 s at steps 280-289 (0.53 s before ``node_log`` became incremental), the
+reference's decisions 0.24 s and 0.9 s, against a few milliseconds per environment for the
+batched step.
 This buys the learner's state distribution at scale, not speed.
 """
 

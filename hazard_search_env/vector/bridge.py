@@ -76,11 +76,10 @@ def node_log(env, b: int, node: int) -> list[Measurement]:
         kept = bool((code[old] == old_code[old]).all()) and all(
             bool((a[old] == o[old]).all()) for a, o in zip(rec, old_rec, strict=True))
         fresh = have & ~old
-        later = not bool(fresh.any()) or (
-            old.any() and int(code[fresh].min()) > int(old_code[old].max())) or not old.any()
-        if kept and later:
+        later = not fresh.any() or not old.any() or code[fresh].min() > old_code[old].max()
+        if kept and bool(later):
             i, s = _sorted_entries(code, fresh)
-            log = log + _measurements(env, b, i, s)
+            log.extend(_measurements(env, b, i, s))  # the cached list; callers get copies
             cache[(b, node)] = (code.clone(), tuple(r.clone() for r in rec), log)
             return list(log)
     i, s = _sorted_entries(code, have)
