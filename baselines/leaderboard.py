@@ -5,6 +5,8 @@ Example::
     hazard-search leaderboard --out out/leaderboard            # the full board
     hazard-search leaderboard --quick --out out/leaderboard    # minutes on 2 cores
     hazard-search leaderboard --backend ray --address auto     # as tasks on a Ray cluster
+    hazard-search leaderboard --resume --out out/leaderboard   # run only what the CSV lacks
+    hazard-search leaderboard --table-only --out out/leaderboard  # the table from the CSV
 
 Every episode is run by :mod:`baselines.evaluate`'s runner (its ``_one``, the local process pool
 or ``--backend ray``), so a leaderboard cell is the same number ``hazard-search evaluate
@@ -49,7 +51,7 @@ from .progress import progress
 
 #: The shipped policies ranked by default.
 DEFAULT_POLICIES = ("mi_gradient", "lawnmower", "random", "learned:models/learned_default",
-                    "ppo:models/ppo_default")
+                    "learned:models/rl_paper", "ppo:models/ppo_default")
 
 #: Policy kinds run on ``paper`` only (trained there, at its horizon).
 PAPER_ONLY = ("ppo",)
@@ -122,8 +124,9 @@ def cell(values: list[float]) -> str:
 
 
 def table(rows: list[dict], policies: list[str], names: list[str],
-          skipped: dict[tuple[str, str], str]) -> str:
-    """The markdown table, policies x scenarios (``-``: skipped, see below the table)."""
+          skipped: dict[tuple[str, str], str], n_seeds: int | None = None) -> str:
+    """The markdown table, policies x scenarios (``-``: skipped or not run, see below the table;
+    a cell over fewer than ``n_seeds`` seeds says how many, ``(n=k)``)."""
     lines = ["| policy | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for p in policies:
         cells = []
@@ -131,7 +134,8 @@ def table(rows: list[dict], policies: list[str], names: list[str],
             vals = [float(r["score"]) for r in rows if r["policy"] == p and r["scenario"] == sc]
             fell = any(r["metric"] != METRIC for r in rows
                        if r["policy"] == p and r["scenario"] == sc)
-            cells.append("-" if not vals else cell(vals) + (" *" if fell else ""))
+            few = f" (n={len(vals)})" if n_seeds and 0 < len(vals) < n_seeds else ""
+            cells.append("-" if not vals else cell(vals) + few + (" *" if fell else ""))
         lines.append(f"| {p} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -198,6 +202,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "of other episodes stay in the CSV, out of the table); the CSV is "
                         "rewritten after each policy x scenario, so a long board can be "
                         "stopped and resumed")
+    p.add_argument("--table-only", action="store_true",
+                   help="run nothing: rebuild leaderboard.md and .png from the planned rows "
+                        "already in --out's leaderboard.csv (a cell with fewer seeds than "
+                        "--seeds says how many; one with none is '-')")
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_SEEDS} seeds, {QUICK_STEPS} steps (paper: its own horizon) (about "
                         "2 minutes on 2 cores)")
@@ -243,7 +251,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     planned = {(sc, str(steps), p, str(s)) for sc, _, steps, r in plans for p in r
                for s in seeds}
-    earlier = _read(out / "leaderboard.csv") if args.resume else []
+    if args.table_only and not (out / "leaderboard.csv").exists():
+        raise ValueError(f"--table-only: no {out / 'leaderboard.csv'} to build the table from")
+    earlier = _read(out / "leaderboard.csv") if args.resume or args.table_only else []
     rows = [r for r in earlier if _key(r) in planned]
     # rows of other episodes (another scenario, horizon, policy or seed) stay in the CSV
     others = [r for r in earlier if _key(r) not in planned]
@@ -251,7 +261,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if rows:
         console.print(f"resume: {len(rows)} of {len(planned)} episodes already in "
                       f"{out / 'leaderboard.csv'}", markup=False, highlight=False)
-    total = len(planned) - len(done)
+    total = 0 if args.table_only else len(planned) - len(done)
     t0 = time.perf_counter()
     cpu0 = _cpu()
     started = False
@@ -272,7 +282,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                 prog.advance(1)
 
             for sc, config, steps, runnable in plans:
-                for p in runnable:
+                for p in runnable if not args.table_only else ():
                     todo = [s for s in seeds if (sc, str(steps), p, str(s)) not in done]
                     if not todo:
                         continue
@@ -297,24 +307,38 @@ def main(argv: list[str] | None = None) -> list[dict]:
     measured = _cpu() - cpu0
     _write(out / "leaderboard.csv", others + rows)
     steps_text = ", ".join(f"{sc} {steps}" for sc, _, steps, _ in plans)
-    cpu_text = (f"total CPU time {episode_cpu:.1f} s (the episodes' single-core times summed; "
-                f"{measured:.1f} s of CPU measured in this process and its pool workers, "
-                f"{wall:.1f} s of wall time, backend {args.backend}, {args.workers} workers)")
+    fresh = total
+    cpu_text = (f"total CPU time {episode_cpu:.1f} s (the {len(rows)} episodes' single-core "
+                f"times summed")
+    if args.table_only:
+        cpu_text += "; table rebuilt from the CSV, nothing run)"
+    else:
+        cpu_text += (f"; this run: {fresh} new episodes, {measured:.1f} s of CPU measured in "
+                     f"this process and its pool workers, {wall:.1f} s of wall time, backend "
+                     f"{args.backend}, {args.workers} workers"
+                     + (f"; {len(rows) - fresh} episodes reused from the CSV)" if len(rows) > fresh
+                        else ")"))
     head = (f"Metric: final OSPA (m, lower is better) of the team belief fed every robot's "
             f"reading (`{METRIC}`; a cell marked * fell back to the robots' mean own final "
             f"OSPA). Public seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per cell); steps per "
             f"episode: {steps_text}; {cpu_text}.")
-    md = ["# Leaderboard", "", head, "", table(rows, policies, names, skipped), "",
+    counts = {(r["policy"], r["scenario"]) for r in rows}
+    missing = [(p, sc) for sc, _, _, r in plans for p in r if (p, sc) not in counts]
+    md = ["# Leaderboard", "", head, "", table(rows, policies, names, skipped, len(seeds)), "",
           _wrap("Each cell: mean over the seeds ± the half-width of its 95% interval "
                 "(1.96 s / sqrt(n)); where that interval leaves OSPA's range [0, 10] m the "
-                "part inside follows in brackets; one seed: the value alone. `-`: skipped.")]
+                "part inside follows in brackets; one seed: the value alone; (n=k): a cell "
+                "over k of the seeds only. `-`: skipped or not run.")]
     if skipped:
         md += ["", "Skipped:", ""]
         md += [f"- {p} on {sc}: {why}" for (p, sc), why in skipped.items()]
+    if missing:
+        md += ["", "Not run (no rows in the CSV):", ""]
+        md += [f"- {p} on {sc}" for p, sc in missing]
     (out / "leaderboard.md").write_text("\n".join(md) + "\n")
     plot(rows, policies, names, out / "leaderboard.png",
          f"final team OSPA, mean over {len(seeds)} public seeds (lower is better)")
-    print(table(rows, policies, names, skipped))
+    print(table(rows, policies, names, skipped, len(seeds)))
     print(cpu_text)
     print("wrote " + ", ".join(str(out / f) for f in
                                ("leaderboard.csv", "leaderboard.md", "leaderboard.png")))

@@ -86,3 +86,27 @@ def test_resume_runs_only_the_missing_episodes(tmp_path, monkeypatch):
     (out / "leaderboard.csv").write_text("policy,seed\nrandom,0\n")
     with pytest.raises(ValueError, match="--resume"):
         leaderboard.main([*common, "--seeds", "1", "--resume"])
+
+
+def test_table_only_runs_nothing_and_counts_each_cells_seeds(tmp_path, monkeypatch):
+    out = tmp_path / "board"
+    common = ["--scenarios", "paper", "--steps", "3", "--workers", "1", "--out", str(out)]
+    leaderboard.main([*common, "--policies", "random", "--seeds", "2"])
+    leaderboard.main([*common, "--policies", "lawnmower", "--seeds", "1", "--resume"])
+
+    def refuse(*a, **k):
+        raise AssertionError("--table-only ran an episode")
+
+    monkeypatch.setattr(leaderboard.evaluate, "_run_process", refuse)
+    rows = leaderboard.main([*common, "--policies", "random,lawnmower,mi_gradient", "--seeds", "2",
+                             "--table-only"])
+    assert sorted((r["policy"], str(r["seed"])) for r in rows) == [
+        ("lawnmower", "0"), ("random", "0"), ("random", "1")]
+    md = (out / "leaderboard.md").read_text()
+    line = {ln.split("|")[1].strip(): ln for ln in md.splitlines() if ln.startswith("| ")}
+    assert "(n=1)" in line["lawnmower"] and "(n=" not in line["random"]
+    assert line["mi_gradient"].split("|")[2].strip() == "-"
+    assert "- mi_gradient on paper" in md and "nothing run" in md
+    with pytest.raises(ValueError, match="--table-only"):
+        leaderboard.main([*common, "--policies", "random", "--table-only", "--out",
+                          str(tmp_path / "none")])
