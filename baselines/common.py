@@ -18,6 +18,7 @@ import numpy as np
 
 from agents.mi_gradient import MIGradientPolicy
 from agents.registry import POLICY_SPECS, check_policy_spec, make_policy, policy_specs_help
+from hazard_search_env import scenarios
 from hazard_search_env.beliefs.exact import information
 from hazard_search_env.core.comms import disk_adjacency
 from hazard_search_env.core.config import HazardSearchConfig
@@ -66,8 +67,6 @@ def parse_overrides(items: list[str] | None, scenario: str = "paper") -> dict:
 def scenario_name(text: str) -> str:
     """An argparse ``type``: a registered scenario's name (the error names the registered ones
     and the closest)."""
-    from hazard_search_env import scenarios
-
     try:
         scenarios.get(text)
     except ValueError as err:
@@ -79,8 +78,6 @@ def add_env_options(p: argparse.ArgumentParser, scenario_default: str | None = "
                     scenario_help: str | None = None) -> None:
     """The options of every command that builds an env: ``--scenario NAME`` (the preset the
     config starts from) and ``--config KEY=VALUE ...`` (overrides on top)."""
-    from hazard_search_env import scenarios
-
     p.add_argument("--scenario", type=scenario_name, default=scenario_default, metavar="NAME",
                    help=scenario_help or "the preset the config starts from ("
                    + ", ".join(scenarios.names()) + "); --config overrides apply on top")
@@ -168,8 +165,13 @@ def ff_clique_cut(env: HazardSearchParallelEnv, view: RobotView) -> tuple[int, b
 
 def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None = None,
                 on_step: Callable | None = None, render_mode: str | None = None,
-                options: dict | None = None) -> tuple[EpisodeResult, HazardSearchParallelEnv]:
+                options: dict | None = None, scenario: str | None = None
+                ) -> tuple[EpisodeResult, HazardSearchParallelEnv]:
     """Run ``policy`` for ``steps`` (default ``max_cycles``) from ``reset(seed=seed)``.
+
+    ``scenario``: the registered scenario ``config`` was built from; where it has a
+    ``reset_options`` hook, the env is given it so that the hook draws each episode's start
+    and truth (a config alone carries the fields only).
 
     The policy gets each robot's read-only view (``env.view``), never the env.  The harness
     also keeps an evaluation-only *team belief* of the config's kind, fed every robot's reading
@@ -182,7 +184,11 @@ def run_episode(config: HazardSearchConfig, policy, seed: int, steps: int | None
     """
     if steps is not None:
         config = config.replace(max_cycles=int(steps))
-    env = HazardSearchParallelEnv(config, render_mode=render_mode)
+    if scenario is not None and scenarios.get(scenario).has_reset_hook:
+        env = HazardSearchParallelEnv(scenario=scenario, render_mode=render_mode,
+                                      **config.to_dict())
+    else:
+        env = HazardSearchParallelEnv(config, render_mode=render_mode)
     t0 = time.perf_counter()
     obs, infos = env.reset(seed=seed, options=options)
     policy.reset(seed)

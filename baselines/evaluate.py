@@ -66,9 +66,10 @@ OSPA_C = 10.0
 
 
 def _one(args: tuple) -> tuple[dict, np.ndarray]:
-    config_dict, spec, seed, steps = args
+    config_dict, spec, seed, steps, *rest = args  # rest: the scenario's name, if any
     config = HazardSearchConfig.from_dict(config_dict)
-    res, env = run_episode(config, make_policy(spec), seed, steps=steps)
+    res, env = run_episode(config, make_policy(spec), seed, steps=steps,
+                           scenario=rest[0] if rest else None)
     card = float(np.mean(np.abs(res.expected_targets[-1] - res.n_true_targets)))
     ttm = res.time_to_ospa(1.0)
     row = {
@@ -321,7 +322,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
-    jobs = [(config.to_dict(), p, s, args.steps) for p in policies for s in seeds]
+    jobs = [(config.to_dict(), p, s, args.steps, args.scenario) for p in policies
+            for s in seeds]
     rows: list[dict] = []
     curves: dict[str, list[np.ndarray]] = {p: [] for p in policies}
     team_curves: dict[str, list[np.ndarray]] = {p: [] for p in policies}

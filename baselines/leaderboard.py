@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     todo = [s for s in seeds if (sc, str(steps), p, str(s)) not in done]
                     if not todo:
                         continue
-                    jobs = [(config.to_dict(), p, s, steps) for s in todo]
+                    jobs = [(config.to_dict(), p, s, steps, sc) for s in todo]
                     if args.backend == "ray":
                         results = evaluate._run_ray(jobs, args.address, args.workers, advance)
                     else:

@@ -205,7 +205,8 @@ def main(argv: list[str] | None = None) -> dict:
             return True
 
     validate(0, 0, init.net)
-    print(f"clone: validation OSPA {curve[0]['ospa']:.3f} m", flush=True)
+    start = "continued stage's start" if args.prior_agent_steps else "clone"
+    print(f"{start}: validation OSPA {curve[0]['ospa']:.3f} m", flush=True)
     last = {"ospa": float("nan")}
     with progress("PPO", total_rollouts, "rollouts") as tracker:
         model.learn(total_timesteps=total_rollouts * per_rollout, callback=Schedule(),

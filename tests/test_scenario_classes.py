@@ -61,6 +61,25 @@ def test_a_user_scenario_in_one_file_with_a_reset_hook():
         scenarios.base._REGISTRY.pop("test-corridor")
 
 
+def test_the_evaluation_harness_runs_a_scenarios_hook():
+    from baselines import evaluate
+    from baselines.common import make_policy, run_episode
+
+    scenarios.register(_Corridor)
+    try:
+        cfg = scenarios.get("test-corridor").config()
+        _, env = run_episode(cfg, make_policy("random"), 3, steps=2, scenario="test-corridor")
+        np.testing.assert_array_equal(env.world.hazards, [[15.0, 5.0]])
+        assert len(env.world.targets) == 2
+        _, bare = run_episode(cfg, make_policy("random"), 3, steps=2)  # the fields only
+        assert not np.array_equal(bare.world.hazards, [[15.0, 5.0]])
+        # evaluate's and the leaderboard's jobs carry the scenario's name to the workers
+        row = evaluate._one((cfg.to_dict(), "random", 3, 2, "test-corridor"))[0]
+        assert row["n_true_targets"] == 2 and row["steps"] == 2
+    finally:
+        scenarios.base._REGISTRY.pop("test-corridor")
+
+
 def test_a_scenario_without_hooks_leaves_the_random_stream_alone():
     a = HazardSearchParallelEnv(scenario="paper")
     b = HazardSearchParallelEnv()
