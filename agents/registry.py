@@ -219,15 +219,30 @@ def _check_ppo(param: str, spec: str) -> None:
         raise ValueError(f"policy {spec!r}: no PPO model directory {param!r}")
 
 
+def _learned_param(param: str, spec: str) -> tuple[str, str]:
+    """``DIR`` or ``DIR?inputs=auto|env`` -> the directory and the inputs option."""
+    path, sep, query = param.partition("?")
+    inputs = "auto"
+    if sep:
+        key, eq, value = query.partition("=")
+        if key != "inputs" or not eq or value not in ("auto", "env"):
+            raise ValueError(f"policy {spec!r}: the only option of learned:DIR is "
+                             f"?inputs=auto or ?inputs=env, got {query!r}")
+        inputs = value
+    return path, inputs
+
+
 def _learned(param: str, spec: str):
     from .learned.policy import LearnedPolicy
 
     if not param:
         raise ValueError("learned needs a model directory: learned:DIR")
-    return LearnedPolicy.load(param)
+    path, inputs = _learned_param(param, spec)
+    return LearnedPolicy.load(path, inputs=inputs)
 
 
 def _check_learned(param: str, spec: str) -> None:
+    param, _ = _learned_param(param, spec)
     if not param or not (Path(param) / "weights.pt").is_file():
         raise ValueError(f"policy {spec!r}: no learned model directory {param!r} (with "
                          "weights.pt)")
@@ -264,7 +279,10 @@ for _kind in (
     PolicyKind("ppo", "ppo:DIR", "a PPO model saved by train-ppo (e.g. ppo:models/ppo_default); "
                "data, checked on load", _ppo, _check_ppo),
     PolicyKind("learned", "learned:DIR", "a decentralized deep-set policy trained by imitate "
-               "(e.g. learned:models/learned_default); data, checked on load", _learned,
+               "(e.g. learned:models/learned_default); data, checked on load; a model trained "
+               "on the factored belief computes its inputs from its own factored belief of "
+               "each robot's readings in an env of another belief (learned:DIR?inputs=env: "
+               "from the env's belief)", _learned,
                _check_learned),
     PolicyKind("rllib", "rllib:DIR", "an RLlib checkpoint written by train-rllib (needs the "
                "rllib extra; Ray unpickles it: trusted input only)", _rllib, _check_rllib),

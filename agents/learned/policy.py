@@ -88,27 +88,57 @@ class LearnedPolicy:
     net : the trained network (its normalization set).
     config : the env config it was trained on (for the check of :func:`check_trained_config`).
     name : the policy's name in results.
+    inputs : ``"auto"`` (default): a model trained on the factored belief (``config.belief``)
+        that runs in an env of another belief computes its inputs from its own factored belief
+        of each robot's readings (:mod:`agents.learned.shadow`), the distribution it was
+        trained on; ``"env"``: always from the env's belief, as given.
     """
 
+    INPUTS = ("auto", "env")
+
     def __init__(self, net: DeepSetPolicyNet, config: HazardSearchConfig | None = None,
-                 name: str = "learned") -> None:
+                 name: str = "learned", inputs: str = "auto") -> None:
+        if inputs not in self.INPUTS:
+            raise ValueError(f"inputs must be one of {self.INPUTS}, got {inputs!r}")
         self.net = net.eval()
         self.fast = NumpyForward(self.net)
         self.config = config
         self.name = name
+        self.inputs_from = inputs
         self.features = FeatureExtractor()
         self._checked: set[HazardSearchConfig] = set()
+        self._shadows: dict[HazardSearchConfig, object] = {}
 
     # ---- the policy interface
-    def reset(self, seed: int | None = None) -> None:  # memoryless and deterministic
-        pass
+    def reset(self, seed: int | None = None) -> None:
+        """Deterministic; the only state is the shadow beliefs of an episode (forgotten)."""
+        for sh in self._shadows.values():
+            sh.reset()
+
+    def shadow_for(self, env_config: HazardSearchConfig):
+        """The :class:`~agents.learned.shadow.ShadowBeliefs` used in an env of
+        ``env_config``, or ``None`` where the inputs come from the env's belief."""
+        if (self.inputs_from != "auto" or self.config is None
+                or self.config.belief != "factored" or env_config.belief == "factored"):
+            return None
+        sh = self._shadows.get(env_config)
+        if sh is None:
+            from .shadow import ShadowBeliefs
+
+            sh = self._shadows[env_config] = ShadowBeliefs(env_config)
+        return sh
 
     def inputs(self, views: Mapping, observations: dict[str, np.ndarray], agents: list[str]
                ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """The self vectors and neighbour rows of ``agents``."""
+        """The self vectors and neighbour rows of ``agents`` (from the shadow beliefs where
+        :meth:`shadow_for` gives some)."""
         selfs, nbrs = [], []
         for a in agents:
-            s, n = self.features(views[a], observations[a])
+            view, obs = views[a], observations[a]
+            shadow = self.shadow_for(view.config)
+            if shadow is not None:
+                view, obs = shadow.inputs(view, obs)
+            s, n = self.features(view, obs)
             selfs.append(s)
             nbrs.append(n)
         return selfs, nbrs
@@ -157,10 +187,12 @@ class LearnedPolicy:
         return path
 
     @classmethod
-    def load(cls, path: str | Path, threads: int | None = 1) -> LearnedPolicy:
+    def load(cls, path: str | Path, threads: int | None = 1, inputs: str = "auto"
+             ) -> LearnedPolicy:
         """Load a model directory written by :meth:`save`, checking every file (see the module
         docstring; a bad one raises a ``ValueError`` naming it); ``threads`` sets
-        ``torch.set_num_threads`` (default 1; ``None`` leaves it alone)."""
+        ``torch.set_num_threads`` (default 1; ``None`` leaves it alone); ``inputs`` as for the
+        class."""
         path = Path(path)
         if not (path / WEIGHTS_FILE).exists() or not (path / NET_FILE).exists():
             raise FileNotFoundError(f"no {WEIGHTS_FILE}/{NET_FILE} in {path}; train one with "
@@ -184,7 +216,8 @@ class LearnedPolicy:
         net.load_state_dict(state)
         if norm is not None:
             net.set_normalization(norm["mean"], norm["std"])
-        return cls(net, config=config, name=f"learned:{path}")
+        name = f"learned:{path}" + ("" if inputs == "auto" else f"?inputs={inputs}")
+        return cls(net, config=config, name=name, inputs=inputs)
 
 
 def read_net_spec(path: Path, config: HazardSearchConfig | None = None) -> dict:
