@@ -220,14 +220,14 @@ def _check_ppo(param: str, spec: str) -> None:
 
 
 def _learned_param(param: str, spec: str) -> tuple[str, str]:
-    """``DIR`` or ``DIR?inputs=auto|env`` -> the directory and the inputs option."""
+    """``DIR`` or ``DIR?inputs=env|factored`` -> the directory and the inputs option."""
     path, sep, query = param.partition("?")
-    inputs = "auto"
+    inputs = "env"
     if sep:
         key, eq, value = query.partition("=")
-        if key != "inputs" or not eq or value not in ("auto", "env"):
+        if key != "inputs" or not eq or value not in ("env", "factored"):
             raise ValueError(f"policy {spec!r}: the only option of learned:DIR is "
-                             f"?inputs=auto or ?inputs=env, got {query!r}")
+                             f"?inputs=env or ?inputs=factored, got {query!r}")
         inputs = value
     return path, inputs
 
@@ -279,10 +279,9 @@ for _kind in (
     PolicyKind("ppo", "ppo:DIR", "a PPO model saved by train-ppo (e.g. ppo:models/ppo_default); "
                "data, checked on load", _ppo, _check_ppo),
     PolicyKind("learned", "learned:DIR", "a decentralized deep-set policy trained by imitate "
-               "(e.g. learned:models/learned_default); data, checked on load; a model trained "
-               "on the factored belief computes its inputs from its own factored belief of "
-               "each robot's readings in an env of another belief (learned:DIR?inputs=env: "
-               "from the env's belief)", _learned,
+               "(e.g. learned:models/learned_default); data, checked on load; "
+               "learned:DIR?inputs=factored computes its inputs from its own factored belief "
+               "of each robot's readings in an env of another belief", _learned,
                _check_learned),
     PolicyKind("rllib", "rllib:DIR", "an RLlib checkpoint written by train-rllib (needs the "
                "rllib extra; Ray unpickles it: trusted input only)", _rllib, _check_rllib),

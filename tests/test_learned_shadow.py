@@ -71,8 +71,8 @@ def test_the_shadow_follows_the_env_belief_and_is_rebuilt_on_replacement(seed):
 
 def test_a_factored_model_reads_its_inputs_from_shadows_in_the_exact_env():
     cfg = HazardSearchConfig(belief="factored")
-    auto = LearnedPolicy(_net(cfg), config=cfg)
-    raw = LearnedPolicy(_net(cfg), config=cfg, inputs="env")
+    own = LearnedPolicy(_net(cfg), config=cfg, inputs="factored")
+    raw = LearnedPolicy(_net(cfg), config=cfg)
     exact = HazardSearchParallelEnv()
     obs, _ = exact.reset(seed=2)
     for _ in range(12):
@@ -80,12 +80,12 @@ def test_a_factored_model_reads_its_inputs_from_shadows_in_the_exact_env():
         obs, *_ = exact.step(raw.act(views, obs))
     views = {a: exact.view(a) for a in obs}
     a = exact.agents[0]
-    assert auto.shadow_for(exact.config) is not None and raw.shadow_for(exact.config) is None
-    s_auto, _ = auto.inputs(views, obs, [a])
+    assert own.shadow_for(exact.config) is not None and raw.shadow_for(exact.config) is None
+    s_auto, _ = own.inputs(views, obs, [a])
     s_raw, _ = raw.inputs(views, obs, [a])
     assert not np.array_equal(s_auto[0], s_raw[0])  # the exact belief's maps were replaced
     # the non-belief channels (robots, outside, state) are the env's
-    sh = auto.shadow_for(exact.config)
+    sh = own.shadow_for(exact.config)
     _, o = sh.inputs(views[a], obs[a])
     lay = sh.layout
     for name in lay:
@@ -93,20 +93,20 @@ def test_a_factored_model_reads_its_inputs_from_shadows_in_the_exact_env():
             np.testing.assert_array_equal(o[lay[name].slice], obs[a][lay[name].slice])
     # in the factored env the model reads the env's belief: no shadow
     fact = HazardSearchParallelEnv(belief="factored")
-    assert auto.shadow_for(fact.config) is None
+    assert own.shadow_for(fact.config) is None
     # reset forgets the episode's shadows
-    auto.act(views, obs)
+    own.act(views, obs)
     assert sh._tracks
-    auto.reset(0)
+    own.reset(0)
     assert not sh._tracks
 
 
 def test_the_inputs_option_of_the_spec():
-    check_policy_spec("learned:models/rl_paper?inputs=env")
-    pol = make_policy("learned:models/rl_paper?inputs=env")
-    assert pol.inputs_from == "env" and pol.name.endswith("?inputs=env")
-    assert make_policy("learned:models/rl_paper").inputs_from == "auto"
-    with pytest.raises(ValueError, match="inputs=auto or"):
+    check_policy_spec("learned:models/rl_paper?inputs=factored")
+    pol = make_policy("learned:models/rl_paper?inputs=factored")
+    assert pol.inputs_from == "factored" and pol.name.endswith("?inputs=factored")
+    assert make_policy("learned:models/rl_paper").inputs_from == "env"
+    with pytest.raises(ValueError, match="inputs=env or"):
         check_policy_spec("learned:models/rl_paper?inputs=shadow")
     with pytest.raises(ValueError, match="inputs must be one of"):
         LearnedPolicy(_net(HazardSearchConfig()), inputs="nope")

@@ -88,16 +88,18 @@ class LearnedPolicy:
     net : the trained network (its normalization set).
     config : the env config it was trained on (for the check of :func:`check_trained_config`).
     name : the policy's name in results.
-    inputs : ``"auto"`` (default): a model trained on the factored belief (``config.belief``)
-        that runs in an env of another belief computes its inputs from its own factored belief
-        of each robot's readings (:mod:`agents.learned.shadow`), the distribution it was
-        trained on; ``"env"``: always from the env's belief, as given.
+    inputs : ``"env"`` (default): the inputs come from the robot's env belief, as given;
+        ``"factored"``: in an env of another belief, from the policy's own factored belief of
+        each robot's readings (:mod:`agents.learned.shadow`), the distribution a model trained
+        on the batched simulator saw (measured in docs/learned.md: in the paper world's exact
+        env it moved the PPO model's final OSPA by -0.15 +- 0.71 m, not resolved, and made
+        its decisions about 7x slower).
     """
 
-    INPUTS = ("auto", "env")
+    INPUTS = ("env", "factored")
 
     def __init__(self, net: DeepSetPolicyNet, config: HazardSearchConfig | None = None,
-                 name: str = "learned", inputs: str = "auto") -> None:
+                 name: str = "learned", inputs: str = "env") -> None:
         if inputs not in self.INPUTS:
             raise ValueError(f"inputs must be one of {self.INPUTS}, got {inputs!r}")
         self.net = net.eval()
@@ -118,8 +120,7 @@ class LearnedPolicy:
     def shadow_for(self, env_config: HazardSearchConfig):
         """The :class:`~agents.learned.shadow.ShadowBeliefs` used in an env of
         ``env_config``, or ``None`` where the inputs come from the env's belief."""
-        if (self.inputs_from != "auto" or self.config is None
-                or self.config.belief != "factored" or env_config.belief == "factored"):
+        if self.inputs_from != "factored" or env_config.belief == "factored":
             return None
         sh = self._shadows.get(env_config)
         if sh is None:
@@ -187,7 +188,7 @@ class LearnedPolicy:
         return path
 
     @classmethod
-    def load(cls, path: str | Path, threads: int | None = 1, inputs: str = "auto"
+    def load(cls, path: str | Path, threads: int | None = 1, inputs: str = "env"
              ) -> LearnedPolicy:
         """Load a model directory written by :meth:`save`, checking every file (see the module
         docstring; a bad one raises a ``ValueError`` naming it); ``threads`` sets
@@ -216,7 +217,7 @@ class LearnedPolicy:
         net.load_state_dict(state)
         if norm is not None:
             net.set_normalization(norm["mean"], norm["std"])
-        name = f"learned:{path}" + ("" if inputs == "auto" else f"?inputs={inputs}")
+        name = f"learned:{path}" + ("" if inputs == "env" else f"?inputs={inputs}")
         return cls(net, config=config, name=name, inputs=inputs)
 
 

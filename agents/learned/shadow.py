@@ -1,5 +1,5 @@
 """A learned policy's own factored belief, for a model trained on the factored belief and run
-in an env of another belief (the default env's exact one).
+in an env of another belief (the default env's exact one): ``learned:DIR?inputs=factored``.
 
 The learned policy's inputs are read off the robot's belief: the env's observation rasters
 (``ego_targets``, ``ego_hazards``, ``global_targets``, ``global_hazards``) and the target leaves
