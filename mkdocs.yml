@@ -4,6 +4,8 @@ repo_name: hazard-search
 docs_dir: docs
 site_dir: site
 strict: true
+hooks:
+  - tools/mkdocs_roles.py
 theme:
   name: material
   features:

@@ -71,3 +71,21 @@ def test_the_site_builds_strictly(tmp_path):
                          text=True, timeout=600, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
     assert out.returncode == 0, out.stderr[-3000:]
     assert (tmp_path / "site" / "reference" / "env" / "index.html").is_file()
+    # the docstrings' Sphinx roles are rendered as code, not left raw (tools/mkdocs_roles.py)
+    for page in (tmp_path / "site" / "reference").glob("*/index.html"):
+        raw = re.findall(r":(?:func|class|meth|mod|attr|data):<code>", page.read_text())
+        assert not raw, f"{page}: {len(raw)} raw Sphinx roles"
+
+
+def test_the_roles_hook_keeps_the_target_as_code():
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        from mkdocs_roles import strip_roles
+    finally:
+        sys.path.pop(0)
+    assert strip_roles("see :func:<code>.spec.check_config</code>.") == (
+        "see <code>spec.check_config</code>.")
+    assert strip_roles(":class:<code>~hazard_search_env.vector.env.VecEnv</code>") == (
+        "<code>VecEnv</code>")
+    assert strip_roles("a :ratio:<code>x</code> and <code>y</code>") == (
+        "a :ratio:<code>x</code> and <code>y</code>")
