@@ -27,6 +27,18 @@ def _h_dh(p: torch.Tensor, clip: float = 1e-12):
     return -(p * lp + (1.0 - p) * l1p), l1p - lp
 
 
+def _h_into(p: torch.Tensor, out: torch.Tensor, clip: float = 1e-12) -> torch.Tensor:
+    """:func:`_h_dh`'s ``h`` alone, written into ``out``, the same operations in the same order
+    (bit for bit), with one temporary of ``p``'s size instead of six (``p`` a block of rows
+    small enough to stay in cache: the belief of a large world is 6,400 cells per robot)."""
+    q = torch.clamp(p, clip, 1.0 - clip)
+    torch.log(q, out=out)
+    out.mul_(q)  # p log p
+    l1p = torch.neg(q).log1p_()
+    l1p.mul_(torch.rsub(q, 1.0))  # (1 - p) log(1 - p)
+    return out.add_(l1p).neg_()
+
+
 def _unit_log(g: torch.Tensor, floor: float):
     """Unit direction ``(..., 2)`` (zero for zero) and ``log(floor + |g|)``."""
     n = torch.hypot(g[..., 0], g[..., 1])
@@ -50,6 +62,8 @@ class _Constants:
         grid = RegularGrid.with_side(cfg.width, cfg.height, cfg.min_leaf_size,
                                      cfg.sample_spacing)
         self.centers = torch.as_tensor(np.array(grid.centers), **f)
+        self.centers_x = self.centers[:, 0].contiguous()
+        self.centers_y = self.centers[:, 1].contiguous()
         lay = env.observation_layout
         self.ego_lo = torch.as_tensor(np.arange(lay.ego_pixels) * lay.resolution
                                       - lay.ego_extent, **f)
@@ -75,7 +89,10 @@ def learned_features(env, obs: torch.Tensor, rows_per_block: int = 64) -> torch.
     obs64 = obs.to(torch.float64)
     q = env.q.to(torch.float64)
     phi = env.P[:, :N].to(torch.float64)
-    h, _ = _h_dh(phi)
+    h = torch.empty(phi.shape, dtype=torch.float64, device=phi.device)
+    hf, pf = h.reshape(E * N, -1), phi.reshape(E * N, -1)
+    for a in range(0, E * N, rows_per_block):
+        _h_into(pf[a:a + rows_per_block], hf[a:a + rows_per_block])
     res = lay.resolution
     x0 = k.ego_lo + q[..., 0, None]
     y0 = k.ego_lo + q[..., 1, None]
@@ -92,26 +109,29 @@ def learned_features(env, obs: torch.Tensor, rows_per_block: int = 64) -> torch.
     rho = -math.log1p(-cfg.p_f) + psi @ k.kh
     u_risk, l_risk = _unit_log(psi @ k.dkh, 1e-9)
     # the goal block, in blocks of rows (the (rows, cells, 2) offsets stay small)
-    hf, qf = h.reshape(E * N, -1), q.reshape(E * N, 2)
+    qf = q.reshape(E * N, 2)
     to_best = torch.zeros((E * N, 2), dtype=torch.float64, device=q.device)
     best = torch.zeros(E * N, dtype=torch.float64, device=q.device)
     dbest = torch.zeros(E * N, dtype=torch.float64, device=q.device)
     pull = torch.zeros((E * N, 2), dtype=torch.float64, device=q.device)
     for a in range(0, E * N, rows_per_block):
         sl_ = slice(a, a + rows_per_block)
-        c = k.centers[None] - qf[sl_, None, :]
-        d = torch.hypot(c[..., 0], c[..., 1])
+        # the offsets' x and y as contiguous planes: hypot on them is the strided one's value
+        cx = k.centers_x[None] - qf[sl_, 0, None]
+        cy = k.centers_y[None] - qf[sl_, 1, None]
+        d = torch.hypot(cx, cy)
         score = hf[sl_] / (d + cfg.sensor_radius)
         j = torch.argmax(score, dim=1)
         r_ = torch.arange(j.numel(), device=q.device)
         dj = d[r_, j]
-        cj = c[r_, j]
+        cj = torch.stack((cx[r_, j], cy[r_, j]), dim=-1)
         far = dj > 1e-9
         to_best[sl_] = torch.where(far[:, None], cj / torch.where(far, dj, 1.0)[:, None],
                                    torch.zeros_like(cj))
         best[sl_] = score[r_, j]
         dbest[sl_] = dj
-        pull[sl_] = _unit_log(((score / torch.clamp(d, min=1e-9))[:, None, :] @ c)[:, 0],
+        w = score.div_(torch.clamp(d, min=1e-9))
+        pull[sl_] = _unit_log(torch.stack(((w * cx).sum(-1), (w * cy).sum(-1)), dim=-1),
                               1e-9)[0]
     extra = torch.cat([
         torch.log(1e-6 + info)[..., None], u_info, l_info[..., None],
