@@ -90,9 +90,13 @@ def learned_features(env, obs: torch.Tensor, rows_per_block: int = 64) -> torch.
     q = env.q.to(torch.float64)
     phi = env.P[:, :N].to(torch.float64)
     h = torch.empty(phi.shape, dtype=torch.float64, device=phi.device)
-    hf, pf = h.reshape(E * N, -1), phi.reshape(E * N, -1)
-    for a in range(0, E * N, rows_per_block):
-        _h_into(pf[a:a + rows_per_block], hf[a:a + rows_per_block])
+    if phi.device.type != "cpu":  # one kernel per operation: no cache to stay in
+        _h_into(phi, h)
+    else:  # phi is a strided view of the beliefs: blocks of it, never a copy
+        for e in range(E):
+            for a in range(0, N, rows_per_block):
+                _h_into(phi[e, a:a + rows_per_block], h[e, a:a + rows_per_block])
+    hf = h.reshape(E * N, -1)
     res = lay.resolution
     x0 = k.ego_lo + q[..., 0, None]
     y0 = k.ego_lo + q[..., 1, None]
