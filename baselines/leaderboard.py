@@ -258,9 +258,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
     # rows of other episodes (another scenario, horizon, policy or seed) stay in the CSV
     others = [r for r in earlier if _key(r) not in planned]
     done = {_key(r) for r in rows}
-    if rows:
-        console.print(f"resume: {len(rows)} of {len(planned)} episodes already in "
-                      f"{out / 'leaderboard.csv'}", markup=False, highlight=False)
+    if rows or args.table_only:
+        console.print(f"{'table-only' if args.table_only else 'resume'}: {len(rows)} of "
+                      f"{len(planned)} planned episodes in {out / 'leaderboard.csv'}",
+                      markup=False, highlight=False)
     total = 0 if args.table_only else len(planned) - len(done)
     t0 = time.perf_counter()
     cpu0 = _cpu()

@@ -110,3 +110,19 @@ def test_table_only_runs_nothing_and_counts_each_cells_seeds(tmp_path, monkeypat
     with pytest.raises(ValueError, match="--table-only"):
         leaderboard.main([*common, "--policies", "random", "--table-only", "--out",
                           str(tmp_path / "none")])
+
+
+@pytest.mark.slow
+def test_the_quick_board_runs_every_shipped_policy_where_it_can(tmp_path):
+    """``--quick`` end to end (about 2 minutes on 2 cores; ``pytest -m slow``): every
+    scenario, every default policy, each cell run or skipped with its reason."""
+    out = tmp_path / "quick"
+    rows = leaderboard.main(["--quick", "--out", str(out)])
+    md = (out / "leaderboard.md").read_text()
+    ran = {(r["policy"], r["scenario"]) for r in rows}
+    for p in leaderboard.DEFAULT_POLICIES:
+        for sc in leaderboard.QUICK_SCENARIOS:
+            assert (p, sc) in ran or f"- {p} on {sc}:" in md, (p, sc)
+    assert ("mi_gradient", "huge") in ran and ("learned:models/rl_paper", "paper") in ran
+    assert all(len([r for r in rows if (r["policy"], r["scenario"]) == c]) == 2 for c in ran)
+    assert "Not run" not in md
