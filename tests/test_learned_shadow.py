@@ -7,8 +7,9 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from test_learned import _policy  # noqa: E402
+
 from agents.learned import LearnedPolicy  # noqa: E402
-from agents.learned.features import NEIGHBOUR_DIM, self_size  # noqa: E402
 from agents.learned.net import DeepSetPolicyNet  # noqa: E402
 from agents.learned.shadow import BELIEF_CHANNELS, ShadowBeliefs  # noqa: E402
 from baselines.common import check_policy_spec, make_policy  # noqa: E402
@@ -19,12 +20,7 @@ torch.set_num_threads(1)
 
 
 def _net(config: HazardSearchConfig, seed: int = 0) -> DeepSetPolicyNet:
-    torch.manual_seed(seed)
-    net = DeepSetPolicyNet(self_size(config), NEIGHBOUR_DIM, (32, 32), (16, 16), 16)
-    rng = np.random.default_rng(seed)
-    net.set_normalization(rng.normal(0, 0.1, self_size(config)),
-                          rng.uniform(0.5, 2.0, self_size(config)))
-    return net
+    return _policy(config, seed).net  # test_learned's small random model
 
 
 def _follow(seed: int, steps: int = 200):
