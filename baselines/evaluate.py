@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
+from hazard_search_env import scenarios
 from hazard_search_env.core.config import HazardSearchConfig
 
 from .common import (
@@ -322,8 +323,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
-    jobs = [(config.to_dict(), p, s, args.steps, args.scenario) for p in policies
-            for s in seeds]
+    hook = args.scenario if scenarios.get(args.scenario).has_reset_hook else None
+    jobs = [(config.to_dict(), p, s, args.steps, hook) for p in policies for s in seeds]
     rows: list[dict] = []
     curves: dict[str, list[np.ndarray]] = {p: [] for p in policies}
     team_curves: dict[str, list[np.ndarray]] = {p: [] for p in policies}

@@ -141,17 +141,21 @@ def table(rows: list[dict], policies: list[str], names: list[str],
 
 
 def plot(rows: list[dict], policies: list[str], names: list[str], path: Path,
-         title: str) -> None:
-    """``leaderboard.png``: mean score per policy x scenario (blank: skipped)."""
+         title: str, skipped: dict[tuple[str, str], str] | None = None,
+         n_seeds: int | None = None) -> None:
+    """``leaderboard.png``: mean score per policy x scenario (blank: skipped or not run; a
+    cell over fewer than ``n_seeds`` seeds says how many)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     grid = np.full((len(policies), len(names)), np.nan)
+    count = np.zeros((len(policies), len(names)), dtype=int)
     for i, p in enumerate(policies):
         for j, sc in enumerate(names):
             vals = [float(r["score"]) for r in rows if r["policy"] == p and r["scenario"] == sc]
+            count[i, j] = len(vals)
             if vals:
                 grid[i, j] = np.mean(vals)
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 3, 0.6 * len(policies) + 2), dpi=110)
@@ -159,7 +163,12 @@ def plot(rows: list[dict], policies: list[str], names: list[str], path: Path,
                    vmax=evaluate.OSPA_C, aspect="auto")
     for i in range(len(policies)):
         for j in range(len(names)):
-            text = "skipped" if np.isnan(grid[i, j]) else f"{grid[i, j]:.2f}"
+            if np.isnan(grid[i, j]):
+                text = "skipped" if (policies[i], names[j]) in (skipped or {}) else "not run"
+            else:
+                text = f"{grid[i, j]:.2f}"
+                if n_seeds and count[i, j] < n_seeds:
+                    text += f"\n(n={count[i, j]})"
             ax.text(j, i, text, ha="center", va="center", fontsize=8,
                     color="black" if np.isnan(grid[i, j]) or grid[i, j] < 5 else "white")
     ax.set_xticks(range(len(names)), names, rotation=20, ha="right")
@@ -203,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "rewritten after each policy x scenario, so a long board can be "
                         "stopped and resumed")
     p.add_argument("--table-only", action="store_true",
-                   help="run nothing: rebuild leaderboard.md and .png from the planned rows "
+                   help="run no episode: rebuild leaderboard.md and .png from the planned rows "
                         "already in --out's leaderboard.csv (a cell with fewer seeds than "
                         "--seeds says how many; one with none is '-')")
     p.add_argument("--quick", action="store_true",
@@ -253,7 +262,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                for s in seeds}
     if args.table_only and not (out / "leaderboard.csv").exists():
         raise ValueError(f"--table-only: no {out / 'leaderboard.csv'} to build the table from")
-    earlier = _read(out / "leaderboard.csv") if args.resume or args.table_only else []
+    mode = "--table-only" if args.table_only else "--resume"
+    earlier = _read(out / "leaderboard.csv", mode) if args.resume or args.table_only else []
     rows = [r for r in earlier if _key(r) in planned]
     # rows of other episodes (another scenario, horizon, policy or seed) stay in the CSV
     others = [r for r in earlier if _key(r) not in planned]
@@ -266,7 +276,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     t0 = time.perf_counter()
     cpu0 = _cpu()
     started = False
-    if args.backend == "ray":
+    if args.backend == "ray" and not args.table_only:
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         try:
             import ray  # noqa: F401
@@ -287,7 +297,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     todo = [s for s in seeds if (sc, str(steps), p, str(s)) not in done]
                     if not todo:
                         continue
-                    jobs = [(config.to_dict(), p, s, steps, sc) for s in todo]
+                    # the scenario's name goes to the workers only where its hook must run
+                    # there (a scenario registered at run time is unknown to Ray's workers)
+                    hook = sc if scenarios.get(sc).has_reset_hook else None
+                    jobs = [(config.to_dict(), p, s, steps, hook) for s in todo]
                     if args.backend == "ray":
                         results = evaluate._run_ray(jobs, args.address, args.workers, advance)
                     else:
@@ -306,7 +319,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     wall = time.perf_counter() - t0
     episode_cpu = sum(float(r["wall_time_s"]) for r in rows)
     measured = _cpu() - cpu0
-    _write(out / "leaderboard.csv", others + rows)
+    if not args.table_only:
+        _write(out / "leaderboard.csv", others + rows)
     steps_text = ", ".join(f"{sc} {steps}" for sc, _, steps, _ in plans)
     fresh = total
     cpu_text = (f"total CPU time {episode_cpu:.1f} s (the {len(rows)} episodes' single-core "
@@ -337,8 +351,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
         md += ["", "Not run (no rows in the CSV):", ""]
         md += [f"- {p} on {sc}" for p, sc in missing]
     (out / "leaderboard.md").write_text("\n".join(md) + "\n")
+    fewer = " (fewer where n= says)" if any(
+        0 < sum(1 for r in rows if (r["policy"], r["scenario"]) == c) < len(seeds)
+        for c in counts) else ""
     plot(rows, policies, names, out / "leaderboard.png",
-         f"final team OSPA, mean over {len(seeds)} public seeds (lower is better)")
+         f"final team OSPA, mean over {len(seeds)} public seeds{fewer} (lower is better)",
+         skipped, len(seeds))
     print(table(rows, policies, names, skipped, len(seeds)))
     print(cpu_text)
     print("wrote " + ", ".join(str(out / f) for f in
@@ -351,16 +369,16 @@ def _key(row: dict) -> tuple[str, str, str, str]:
     return row["scenario"], str(row["horizon"]), row["policy"], str(row["seed"])
 
 
-def _read(path: Path) -> list[dict]:
+def _read(path: Path, mode: str = "--resume") -> list[dict]:
     """The rows of an earlier board's CSV (none if there is none); a CSV of another layout is
-    refused rather than mixed in."""
+    refused rather than mixed in (``mode``: the option that reads it, for the message)."""
     if not path.exists():
         return []
     with open(path, newline="") as fh:
         reader = csv.DictReader(fh)
         if reader.fieldnames != COLUMNS:
-            raise ValueError(f"--resume: {path} has columns {reader.fieldnames}, expected "
-                             f"{COLUMNS}; move it away or run without --resume")
+            raise ValueError(f"{mode}: {path} has columns {reader.fieldnames}, expected "
+                             f"{COLUMNS}; move it away or run without {mode}")
         return list(reader)
 
 

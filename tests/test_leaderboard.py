@@ -98,8 +98,10 @@ def test_table_only_runs_nothing_and_counts_each_cells_seeds(tmp_path, monkeypat
         raise AssertionError("--table-only ran an episode")
 
     monkeypatch.setattr(leaderboard.evaluate, "_run_process", refuse)
+    before = (out / "leaderboard.csv").read_bytes()
     rows = leaderboard.main([*common, "--policies", "random,lawnmower,mi_gradient", "--seeds", "2",
                              "--table-only"])
+    assert (out / "leaderboard.csv").read_bytes() == before  # read, never rewritten
     assert sorted((r["policy"], str(r["seed"])) for r in rows) == [
         ("lawnmower", "0"), ("random", "0"), ("random", "1")]
     md = (out / "leaderboard.md").read_text()

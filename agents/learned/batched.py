@@ -120,7 +120,8 @@ def learned_features(env, obs: torch.Tensor, rows_per_block: int = 64) -> torch.
     pull = torch.zeros((E * N, 2), dtype=torch.float64, device=q.device)
     for a in range(0, E * N, rows_per_block):
         sl_ = slice(a, a + rows_per_block)
-        # the offsets' x and y as contiguous planes: hypot on them is the strided one's value
+        # the offsets' x and y as contiguous planes (torch's vectorized hypot; its distances
+        # may differ from numpy's, the views', in the last bit, as the pull's sum order does)
         cx = k.centers_x[None] - qf[sl_, 0, None]
         cy = k.centers_y[None] - qf[sl_, 1, None]
         d = torch.hypot(cx, cy)

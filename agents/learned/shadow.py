@@ -45,13 +45,14 @@ class _Track:
     """One robot's shadow: the belief, the log length it has followed, the robot's birth step
     and the last step seen."""
 
-    __slots__ = ("belief", "n", "birth", "t")
+    __slots__ = ("belief", "n", "birth", "t", "last_key")
 
     def __init__(self, belief: FactoredBelief, birth: int, t: int) -> None:
         self.belief = belief
         self.n = 0
         self.birth = birth
         self.t = t
+        self.last_key = None
 
 
 class ShadowBeliefs:
@@ -97,7 +98,8 @@ class ShadowBeliefs:
         log = view.belief.log
         tr = self._tracks.get(view.agent)
         birth = self.birth(view, obs)
-        if tr is None or birth != tr.birth or view.t < tr.t or len(log) < tr.n:
+        if (tr is None or birth != tr.birth or view.t < tr.t or len(log) < tr.n
+                or (tr.n and log[tr.n - 1].key != tr.last_key)):  # another belief's log
             if tr is not None:
                 self.rebuilds += 1
             tr = self._tracks[view.agent] = _Track(FactoredBelief(self.config, self.memo), birth,
@@ -113,6 +115,7 @@ class ShadowBeliefs:
             tr.belief.incorporate(list(log[tr.n:]))
         tr.n = len(log)
         tr.t = int(view.t)
+        tr.last_key = log[-1].key if log else None
         return tr.belief
 
     def inputs(self, view: RobotView, obs: np.ndarray) -> tuple[RobotView, np.ndarray]:
