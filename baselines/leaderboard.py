@@ -326,18 +326,22 @@ def main(argv: list[str] | None = None) -> list[dict]:
     cpu_text = (f"total CPU time {episode_cpu:.1f} s (the {len(rows)} episodes' single-core "
                 f"times summed")
     if args.table_only:
-        cpu_text += "; table rebuilt from the CSV, nothing run)"
+        cpu_text += "; table rebuilt from the CSV, no episode run)"
     else:
         cpu_text += (f"; this run: {fresh} new episodes, {measured:.1f} s of CPU measured in "
                      f"this process and its pool workers, {wall:.1f} s of wall time, backend "
                      f"{args.backend}, {args.workers} workers"
                      + (f"; {len(rows) - fresh} episodes reused from the CSV)" if len(rows) > fresh
                         else ")"))
+    counts = {(r["policy"], r["scenario"]) for r in rows}
+    partial = any(0 < sum(1 for r in rows if (r["policy"], r["scenario"]) == c) < len(seeds)
+                  for c in counts)
+    fewer_text = ", fewer where (n=k) says" if partial else ""
     head = (f"Metric: final OSPA (m, lower is better) of the team belief fed every robot's "
             f"reading (`{METRIC}`; a cell marked * fell back to the robots' mean own final "
-            f"OSPA). Public seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per cell); steps per "
+            f"OSPA). Public seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per cell{fewer_text}); "
+            f"steps per "
             f"episode: {steps_text}; {cpu_text}.")
-    counts = {(r["policy"], r["scenario"]) for r in rows}
     missing = [(p, sc) for sc, _, _, r in plans for p in r if (p, sc) not in counts]
     md = ["# Leaderboard", "", head, "", table(rows, policies, names, skipped, len(seeds)), "",
           _wrap("Each cell: mean over the seeds ± the half-width of its 95% interval "
@@ -351,9 +355,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         md += ["", "Not run (no rows in the CSV):", ""]
         md += [f"- {p} on {sc}" for p, sc in missing]
     (out / "leaderboard.md").write_text("\n".join(md) + "\n")
-    fewer = " (fewer where n= says)" if any(
-        0 < sum(1 for r in rows if (r["policy"], r["scenario"]) == c) < len(seeds)
-        for c in counts) else ""
+    fewer = " (fewer where n= says)" if partial else ""
     plot(rows, policies, names, out / "leaderboard.png",
          f"final team OSPA, mean over {len(seeds)} public seeds{fewer} (lower is better)",
          skipped, len(seeds))

@@ -108,7 +108,8 @@ def test_table_only_runs_nothing_and_counts_each_cells_seeds(tmp_path, monkeypat
     line = {ln.split("|")[1].strip(): ln for ln in md.splitlines() if ln.startswith("| ")}
     assert "(n=1)" in line["lawnmower"] and "(n=" not in line["random"]
     assert line["mi_gradient"].split("|")[2].strip() == "-"
-    assert "- mi_gradient on paper" in md and "nothing run" in md
+    assert "- mi_gradient on paper" in md and "no episode run" in md
+    assert "fewer where (n=k) says" in md
     with pytest.raises(ValueError, match="--table-only"):
         leaderboard.main([*common, "--policies", "random", "--table-only", "--out",
                           str(tmp_path / "none")])
