@@ -37,6 +37,7 @@ import math
 import os
 import resource
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -322,27 +323,24 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if not args.table_only:
         _write(out / "leaderboard.csv", others + rows)
     steps_text = ", ".join(f"{sc} {steps}" for sc, _, steps, _ in plans)
-    fresh = total
     cpu_text = (f"total CPU time {episode_cpu:.1f} s (the {len(rows)} episodes' single-core "
                 f"times summed")
     if args.table_only:
         cpu_text += "; table rebuilt from the CSV, no episode run)"
     else:
-        cpu_text += (f"; this run: {fresh} new episodes, {measured:.1f} s of CPU measured in "
+        cpu_text += (f"; this run: {total} new episodes, {measured:.1f} s of CPU measured in "
                      f"this process and its pool workers, {wall:.1f} s of wall time, backend "
                      f"{args.backend}, {args.workers} workers"
-                     + (f"; {len(rows) - fresh} episodes reused from the CSV)" if len(rows) > fresh
+                     + (f"; {len(rows) - total} episodes reused from the CSV)" if len(rows) > total
                         else ")"))
-    counts = {(r["policy"], r["scenario"]) for r in rows}
-    partial = any(0 < sum(1 for r in rows if (r["policy"], r["scenario"]) == c) < len(seeds)
-                  for c in counts)
-    fewer_text = ", fewer where (n=k) says" if partial else ""
+    per_cell = Counter((r["policy"], r["scenario"]) for r in rows)
+    partial = any(n < len(seeds) for n in per_cell.values())
     head = (f"Metric: final OSPA (m, lower is better) of the team belief fed every robot's "
             f"reading (`{METRIC}`; a cell marked * fell back to the robots' mean own final "
-            f"OSPA). Public seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per cell{fewer_text}); "
-            f"steps per "
-            f"episode: {steps_text}; {cpu_text}.")
-    missing = [(p, sc) for sc, _, _, r in plans for p in r if (p, sc) not in counts]
+            f"OSPA). Public seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} per cell"
+            f"{', fewer where (n=k) says' if partial else ''}); steps per episode: {steps_text}; "
+            f"{cpu_text}.")
+    missing = [(p, sc) for sc, _, _, r in plans for p in r if (p, sc) not in per_cell]
     md = ["# Leaderboard", "", head, "", table(rows, policies, names, skipped, len(seeds)), "",
           _wrap("Each cell: mean over the seeds ± the half-width of its 95% interval "
                 "(1.96 s / sqrt(n)); where that interval leaves OSPA's range [0, 10] m the "
@@ -355,14 +353,15 @@ def main(argv: list[str] | None = None) -> list[dict]:
         md += ["", "Not run (no rows in the CSV):", ""]
         md += [f"- {p} on {sc}" for p, sc in missing]
     (out / "leaderboard.md").write_text("\n".join(md) + "\n")
-    fewer = " (fewer where n= says)" if partial else ""
     plot(rows, policies, names, out / "leaderboard.png",
-         f"final team OSPA, mean over {len(seeds)} public seeds{fewer} (lower is better)",
+         f"final team OSPA, mean over {len(seeds)} public seeds"
+         f"{' (fewer where n= says)' if partial else ''} (lower is better)",
          skipped, len(seeds))
     print(table(rows, policies, names, skipped, len(seeds)))
     print(cpu_text)
-    print("wrote " + ", ".join(str(out / f) for f in
-                               ("leaderboard.csv", "leaderboard.md", "leaderboard.png")))
+    written = ("leaderboard.md", "leaderboard.png") if args.table_only else (
+        "leaderboard.csv", "leaderboard.md", "leaderboard.png")
+    print("wrote " + ", ".join(str(out / f) for f in written))
     return rows
 
 
