@@ -92,7 +92,7 @@ class LearnedPolicy:
         ``"factored"``: in an env of another belief, from the policy's own factored belief of
         each robot's readings (:mod:`agents.learned.shadow`), the distribution a model trained
         on the batched simulator saw (measured in docs/learned.md: in the paper world's exact
-        env it moved the PPO model's final OSPA by -0.15 +- 0.71 m, not resolved, and made
+        env it moved the PPO model's final OSPA by -0.15 +- 0.74 m, not resolved, and made
         its decisions about 7x slower).
     """
 

@@ -18,7 +18,7 @@ a copy of the base's belief) or the episode restarted, the shadow is rebuilt fro
 its readings grouped by the step they were taken at. (Logs cannot tell a replacement by
 themselves: robots start at the base station, so a robot's log and the base's share their first
 entries; a log whose entry at the followed length is not the one followed, another belief's,
-also rebuilds it.) The policy then rewrites the belief- derived channels of the observation
+also rebuilds it.) The policy then rewrites the belief-derived channels of the observation
 from the shadow and computes its features from it: inputs from the distribution it was trained
 on, built from nothing the robot does not know. The env's belief (and so every metric) is
 untouched.
