@@ -32,15 +32,16 @@ import numpy as np
 
 from hazard_search_env.beliefs.factored.belief import FactoredBelief, RowMemo
 from hazard_search_env.core.config import HazardSearchConfig
-from hazard_search_env.core.pixels import PixelGrid
-from hazard_search_env.env.observation import GLOBAL_SHAPE, ObservationLayout
+from hazard_search_env.env.observation import (
+    BELIEF_CHANNELS,
+    ObservationLayout,
+    global_grid,
+    observation_high,
+    write_belief_channels,
+)
 from hazard_search_env.env.views import ReadOnlyBelief, RobotView
 
 __all__ = ["ShadowBeliefs", "BELIEF_CHANNELS"]
-
-#: The observation channels computed from the robot's belief (the others, robots, outside
-#: and state, do not depend on it).
-BELIEF_CHANNELS = ("ego_targets", "ego_hazards", "global_targets", "global_hazards")
 
 
 class _Track:
@@ -70,9 +71,8 @@ class ShadowBeliefs:
         self.env_config = config
         self.config = config.replace(belief="factored")
         self.layout = ObservationLayout(config)
-        self.high = np.float32(config.max_targets + config.n_robots + 1)
-        self.grid = PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
-                                           config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
+        self.high = observation_high(config)
+        self.grid = global_grid(config)
         #: the model rows of a reading, shared by the shadows (a reading recurs in every
         #: robot that hears it), as an env's beliefs share theirs
         self.memo = RowMemo()
@@ -126,12 +126,8 @@ class ShadowBeliefs:
         b = self.update(view, obs)
         lay = self.layout
         out = np.array(obs, dtype=np.float32, copy=True).ravel()
-        tgt, haz = b.pixel_maps(lay.ego_grid(np.asarray(view.position, dtype=np.float64)))
-        out[lay["ego_targets"].slice] = tgt
-        out[lay["ego_hazards"].slice] = haz
-        gt, gh = b.coarse_maps(self.grid)
-        out[lay["global_targets"].slice] = gt
-        out[lay["global_hazards"].slice] = gh
+        write_belief_channels(lay, out, b, np.asarray(view.position, dtype=np.float64),
+                              self.grid)
         np.clip(out, 0.0, self.high, out=out)
         shadow_view = dataclasses.replace(view, belief=ReadOnlyBelief(b), config=self.config)
         return shadow_view, out

@@ -25,9 +25,14 @@ from hazard_search_env.core.pixels import (
 )
 
 __all__ = [
-    "GLOBAL_SHAPE", "Channel", "ObservationLayout", "PixelGrid", "Spreader", "spread_over_pixels",
-    "pixel_bounds",
+    "BELIEF_CHANNELS", "GLOBAL_SHAPE", "Channel", "ObservationLayout", "PixelGrid", "Spreader",
+    "global_grid", "observation_high", "pixel_bounds", "spread_over_pixels",
+    "write_belief_channels",
 ]
+
+#: The observation channels computed from the robot's belief (the others, robots, outside
+#: and state, do not depend on it).
+BELIEF_CHANNELS = ("ego_targets", "ego_hazards", "global_targets", "global_hazards")
 
 
 @dataclass(frozen=True)
@@ -147,3 +152,34 @@ class ObservationLayout(Mapping):
     def ego_pixel_bounds(self, q: np.ndarray) -> np.ndarray:
         """``(P * P, 4)`` bounds of the egocentric pixels around ``q``, ``[ix, iy]`` order."""
         return self.ego_grid(q).bounds()
+
+
+def observation_high(config: HazardSearchConfig) -> np.float32:
+    """The upper bound of every observation (and state) entry: ``max_targets + n_robots + 1``
+    (a pixel's expected count, or the robots in it, cannot exceed it)."""
+    return np.float32(config.max_targets + config.n_robots + 1)
+
+
+def global_grid(config: HazardSearchConfig) -> PixelGrid:
+    """The :data:`GLOBAL_SHAPE` coarse pixels over the whole ``width x height`` world."""
+    return PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
+                                  config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
+
+
+def write_belief_channels(layout: ObservationLayout, out: np.ndarray, belief, q: np.ndarray,
+                          coarse: PixelGrid) -> None:
+    """Write the :data:`BELIEF_CHANNELS` of a robot at ``q`` into the flat observation ``out``.
+
+    ``belief`` is anything with ``pixel_maps(grid)`` and ``coarse_maps(grid)`` (an estimator, a
+    :class:`~hazard_search_env.env.views.ReadOnlyBelief`); ``coarse`` is
+    :func:`global_grid` of the config.  Unclipped: the caller clips the whole observation to
+    ``[0, observation_high(config)]``.  The env and a policy that recomputes these channels
+    from a belief of its own (``agents.learned.shadow``) both call this, so they agree bit for
+    bit.
+    """
+    tgt, haz = belief.pixel_maps(layout.ego_grid(q))
+    out[layout["ego_targets"].slice] = tgt
+    out[layout["ego_hazards"].slice] = haz
+    gt, gh = belief.coarse_maps(coarse)
+    out[layout["global_targets"].slice] = gt
+    out[layout["global_hazards"].slice] = gh

@@ -18,7 +18,13 @@ from hazard_search_env.core.comms import Communication, disk_adjacency, disk_nei
 from hazard_search_env.core.config import HazardSearchConfig
 from hazard_search_env.core.metrics import ospa_and_gospa
 from hazard_search_env.core.world import Measurement, World
-from hazard_search_env.env.observation import GLOBAL_SHAPE, ObservationLayout, PixelGrid
+from hazard_search_env.env.observation import (
+    GLOBAL_SHAPE,
+    ObservationLayout,
+    global_grid,
+    observation_high,
+    write_belief_channels,
+)
 from hazard_search_env.env.views import ReadOnlyBelief, RobotView
 from hazard_search_env.scenarios import Scenario
 
@@ -145,16 +151,15 @@ class HazardSearchParallelEnv(ParallelEnv):
         self.observation_layout = ObservationLayout(config)
         n = config.n_robots
         self._observation_space = spaces.Box(
-            low=0.0, high=np.float32(config.max_targets + config.n_robots + 1),
+            low=0.0, high=observation_high(config),
             shape=(self.observation_layout.size,), dtype=np.float32,
         )
         self._action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.state_space = spaces.Box(
-            low=0.0, high=np.float32(config.max_targets + config.n_robots + 1),
+            low=0.0, high=observation_high(config),
             shape=(3 * n + 1 + n * 2 * int(np.prod(GLOBAL_SHAPE)),), dtype=np.float32,
         )
-        self._global_grid = PixelGrid((0.0, 0.0), (config.width / GLOBAL_SHAPE[0],
-                                                   config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
+        self._global_grid = global_grid(config)
         self._np_random, _ = seeding.np_random(None)
         self._fig = None
         self._viewer = None
@@ -463,11 +468,8 @@ class HazardSearchParallelEnv(ParallelEnv):
         q = self.world.positions[i]
         e = self.estimators[i]
         out = np.zeros(lay.size, dtype=np.float32)
-        grid = lay.ego_grid(q)
-        tgt, haz = e.pixel_maps(grid)
-        out[lay["ego_targets"].slice] = tgt
-        out[lay["ego_hazards"].slice] = haz
-        out[lay["ego_outside"].slice] = grid.centres_outside(cfg.width, cfg.height)
+        write_belief_channels(lay, out, e, q, self._global_grid)
+        out[lay["ego_outside"].slice] = lay.ego_grid(q).centres_outside(cfg.width, cfg.height)
         known = self.known_robots(i)
         if known.size:
             rel = (self.world.positions[known] - q + lay.ego_extent) / lay.resolution
@@ -476,9 +478,6 @@ class HazardSearchParallelEnv(ParallelEnv):
             grid = np.zeros((lay.ego_pixels, lay.ego_pixels), dtype=np.float32)
             np.add.at(grid, (ij[ok, 0], ij[ok, 1]), 1.0)
             out[lay["ego_robots"].slice] = grid.ravel()
-        gt, gh = e.coarse_maps(self._global_grid)
-        out[lay["global_targets"].slice] = gt
-        out[lay["global_hazards"].slice] = gh
         out[lay["state"].slice] = [q[0] / cfg.width, q[1] / cfg.height, self.t / cfg.max_cycles,
                                    (self.t - self.birth[i]) / cfg.max_cycles]
         return np.clip(out, self._observation_space.low, self._observation_space.high)
