@@ -12,6 +12,9 @@ Example (what ``models/learned_default`` was trained with is in its ``meta.json`
    the config beside it.
 2. **Behaviour cloning** (:mod:`baselines.behaviour_cloning`): torch on one CPU thread, seeded;
    whole episodes held out for validation.
+   With ``--init DIR --expert-beta B`` (``B < 1``) the model ``DIR`` drives a share ``1 - B``
+   of those robot-steps: the first dataset is then a DAgger round from the model you start
+   from (its states, the reference's labels).
 3. **DAgger**: round ``r`` rolls out the learner mixed with the reference (the reference drives a
    robot-step with probability ``beta0 * decay^(r-1)``), labels every visited state with the
    reference's action on the same views, adds them to the data, and continues training on the
@@ -77,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="first training seed and the torch seed (keep off 0..19 and 9000..9999)")
     p.add_argument("--expert-episodes", type=int, default=40,
                    help="episodes driven by the reference")
+    p.add_argument("--expert-beta", type=float, default=1.0,
+                   help="share of robot-steps the reference drives in those first episodes; "
+                        "below 1 the --init model drives the rest (a DAgger round from the "
+                        "model you start from, labelled by the reference all the same)")
     p.add_argument("--dagger-rounds", type=int, default=3, help="DAgger rounds after BC")
     p.add_argument("--dagger-episodes", type=int, default=16, help="episodes per DAgger round")
     p.add_argument("--beta0", type=float, default=0.5,
@@ -249,6 +256,11 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
                              f"--config belief=factored")
         if not 1 <= args.batch_envs <= 999:
             raise ValueError(f"--batch-envs must be in [1, 999], got {args.batch_envs}")
+    if not 0.0 <= args.expert_beta <= 1.0:
+        raise ValueError(f"--expert-beta must be in [0, 1], got {args.expert_beta}")
+    if args.expert_beta < 1.0 and not args.init:
+        raise ValueError("--expert-beta below 1 needs --init: the model that drives the "
+                         "robot-steps the reference does not")
     init_net = LearnedPolicy.load(args.init).net if args.init else None
 
     def gather(first_seed: int, episodes: int, learner_dir, beta: float, round_: int):
@@ -268,7 +280,9 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
         summaries: list[dict] = []
         expert_seeds = sorted(set(np.unique(data["seed"]).tolist()))
     else:
-        data, summaries = gather(args.seed, args.expert_episodes, None, 1.0, 0)
+        first_learner = args.init if args.expert_beta < 1.0 else None
+        data, summaries = gather(args.seed, args.expert_episodes, first_learner,
+                                 args.expert_beta, 0)
         expert_seeds = [sm["seed"] for sm in summaries]
         save_dataset(out / "data" / "round_0.npz", data, config)
     gen_seconds = [time.perf_counter() - t0]
@@ -294,10 +308,16 @@ def main(argv: list[str] | None = None) -> LearnedPolicy:
     policy = LearnedPolicy(net, config=config, name=f"learned:{out}")
     policy.save(out / "rounds" / "round_0")
     ev = evaluate_learner(policy, config, eval_seeds)
-    rounds.append({"round": 0, "beta": 1.0, "labels": labels[0], "first_epoch": 0,
+    first_round = {"round": 0, "beta": 1.0 if args.data else args.expert_beta,
+                   "labels": labels[0], "first_epoch": 0,
                    "eval_final_ospa": ev["final_ospa"], "eval_failures": ev["failures"],
                    "eval_team_final_ospa": ev["team_final_ospa"],
-                   "val_cos": epochs[-1]["val_cos"]})
+                   "val_cos": epochs[-1]["val_cos"]}
+    if summaries:
+        first_round["rollout_ospa"] = float(np.mean([s["final_ospa"] for s in summaries]))
+        first_round["rollout_learner_share"] = float(np.mean([s["learner_share"]
+                                                              for s in summaries]))
+    rounds.append(first_round)
     console.print(f"round 0 (BC): {labels[0]} labels, eval final OSPA {ev['final_ospa']:.3f} m "
                   f"(team {ev['team_final_ospa']:.3f}), failures {ev['failures']:.2f}")
 

@@ -95,8 +95,32 @@ def test_imitate_on_the_batched_simulator_from_a_shipped_model(tmp_path):
     assert meta["labels_per_round"] == [60, 60]  # 2 envs x 2 robots x 15 steps per round
     assert np.isfinite(meta["rounds"][1]["eval_team_final_ospa"])
     LearnedPolicy.load(out)
+    assert meta["rounds"][0]["rollout_learner_share"] == 0.0  # the reference drove round 0
     with pytest.raises(ValueError, match="belief=factored"):
         imitate.main(["--quick", "--sim", "vector", "--out", str(tmp_path / "x")])
     with pytest.raises(ValueError, match="--batch-envs"):
         imitate.main(["--quick", "--sim", "vector", "--batch-envs", "0", "--config",
                       "belief=factored", "--out", str(tmp_path / "x")])
+
+
+def test_imitate_first_round_driven_by_the_init_model(tmp_path):
+    """``--expert-beta 0`` with ``--init``: the shipped model drives every robot-step of the
+    first episodes, and every one of them still carries the reference's label."""
+    import json
+
+    from baselines import imitate
+
+    out = tmp_path / "model"
+    imitate.main(["--quick", "--sim", "vector", "--batch-envs", "2", "--config",
+                  "belief=factored", "--init", MODEL, "--expert-beta", "0",
+                  "--dagger-rounds", "0", "--out", str(out)])
+    meta = json.loads((out / "meta.json").read_text())
+    first = meta["rounds"][0]
+    assert first["beta"] == 0.0 and first["rollout_learner_share"] == 1.0
+    assert meta["labels_per_round"] == [60]
+    data = np.load(out / "data" / "round_0.npz")
+    assert np.isfinite(data["y"]).all() and len(data["y"]) == 60
+    with pytest.raises(ValueError, match="--expert-beta must be in"):
+        imitate.main(["--quick", "--expert-beta", "1.5", "--out", str(tmp_path / "x")])
+    with pytest.raises(ValueError, match="needs --init"):
+        imitate.main(["--quick", "--expert-beta", "0.5", "--out", str(tmp_path / "x")])
