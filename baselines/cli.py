@@ -40,6 +40,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "rl-report": ("baselines.rl_report",
                   "learning-curve figure of a train-rl run with baselines on its validation "
                   "episodes (RUN/learning_curve.png)"),
+    "stage-figure": ("baselines.stage_figure",
+                     "a metric on the evaluation seeds against each training stage's steps, "
+                     "baselines as lines, from evaluate's CSVs (--out PNG)"),
     "paired": ("baselines.paired",
                "paired comparison of two policies on the same seeds from evaluate's CSVs "
                "(markdown table)"),

@@ -52,7 +52,7 @@ def test_unknown_subcommand_is_named(capsys):
 
 @pytest.mark.parametrize("cmd", ["demo", "evaluate", "train-ppo", "train-rllib", "train-benchmarl",
                                  "imitate", "finetune-learned", "train-rl", "rl-report",
-                                 "paired",
+                                 "paired", "stage-figure",
                                  "compare-approximations", "compare-refinement",
                                  "bench env", "bench filters", "bench information"])
 def test_every_subcommand_has_help_with_its_outputs(cmd, capsys):

@@ -276,10 +276,11 @@ def test_imitate_end_to_end_then_evaluate_and_make_policy(tmp_path):
     assert all(r["act_seconds"] >= 0 for r in learned)
 
 
-def test_shipped_model_loads_and_acts():
+@pytest.mark.parametrize("model", ["learned_default", "rl_paper", "learned_large"])
+def test_shipped_model_loads_and_acts(model):
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1] / "models" / "learned_default"
+    root = Path(__file__).resolve().parents[1] / "models" / model
     if not (root / "weights.pt").exists():
         pytest.skip("no shipped model")
     pol = make_policy(f"learned:{root}")
@@ -320,3 +321,29 @@ def test_the_clone_term_keeps_ppo_near_the_clone():
     assert held < plain  # the term pulls the policy's means back to the clone's
     with pytest.raises(ValueError, match="coef"):
         add_clone_term(None, init.net, -1.0)
+
+
+def test_the_large_model_records_its_stages():
+    """``models/learned_large``: DAgger in ``large`` from the paper world's clone, every
+    stage's command, seeds and label counts kept beside it (data, read without unpickling)."""
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "models" / "learned_large"
+    if not (root / "weights.pt").exists():
+        pytest.skip("no shipped model")
+    meta = json.loads((root / "meta.json").read_text())
+    stages = json.loads((root / "stages.json").read_text())["stages"]
+    assert meta["init"] == "models/learned_default" and meta["sim"] == "vector"
+    assert meta["args"]["scenario"] == "large"
+    assert meta["labels_per_round"] == [230400, 76800]
+    assert [sum(stages[k]["labels_per_round"]) for k in "bcd"] == [76800] * 3
+    assert all("--scenario large" in stages[k]["command"] for k in "bcde")
+    seeds = [s for k in "bcd" for s in stages[k]["expert_seeds"]]
+    assert min(seeds) >= 10000 * 1000 and not any(9000 <= s // 1000 <= 9999 for s in seeds)
+    pol = make_policy(f"learned:{root}")
+    env = HazardSearchParallelEnv(HazardSearchConfig.from_scenario("large", max_cycles=5))
+    obs, _ = env.reset(seed=10007)
+    acts = pol.act({a: env.view(a) for a in obs}, obs)
+    assert len(acts) == 32
+    assert all(np.linalg.norm(a) == pytest.approx(1.0, abs=1e-5) for a in acts.values())
