@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> Path:
         ax.axhline(m, color=f"C{k}", ls="--", label=name)
         ax.axhspan(m - h, m + h, color=f"C{k}", alpha=0.12)
     ax.set_xlabel(args.xlabel)
-    ax.set_ylabel(f"mean {args.metric.replace('_', ' ')} (m)")
+    ax.set_ylabel(f"mean {args.metric.replace('_', ' ').replace('ospa', 'OSPA')} (m)")
     ax.set_title(args.title or f"{len(seeds)} evaluation seeds ({min(seeds)}-{max(seeds)}), "
                                "mean and 95% interval")
     ax.legend(loc="best")
