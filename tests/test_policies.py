@@ -33,6 +33,7 @@ LOCALIZE_MIN = 4
 LOCALIZE_MAX_FAILURES = 7
 
 
+@pytest.mark.slow  # ~15-19 s of the reference's decisions; pytest -m slow
 def test_reference_policy_localizes_one_target_within_100_steps():
     cfg = HazardSearchConfig(n_targets=1, n_hazards=0)
     hits, failures = [], 0
@@ -45,6 +46,7 @@ def test_reference_policy_localizes_one_target_within_100_steps():
     assert failures <= LOCALIZE_MAX_FAILURES, failures
 
 
+@pytest.mark.slow  # ~15-19 s of the reference's decisions; pytest -m slow
 def test_reference_policy_loses_no_more_robots_than_lawnmower_around_a_hazard():
     cfg = HazardSearchConfig(n_targets=1, n_hazards=1)
     lost = {"mi": 0, "lawn": 0}
