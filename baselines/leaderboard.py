@@ -52,7 +52,8 @@ from .progress import progress
 
 #: The shipped policies ranked by default.
 DEFAULT_POLICIES = ("mi_gradient", "lawnmower", "random", "learned:models/learned_default",
-                    "learned:models/rl_paper", "ppo:models/ppo_default")
+                    "learned:models/rl_paper", "learned:models/learned_large",
+                    "ppo:models/ppo_default")
 
 #: Policy kinds run on ``paper`` only (trained there, at its horizon).
 PAPER_ONLY = ("ppo",)
