@@ -126,7 +126,8 @@ class ShadowBeliefs:
         b = self.update(view, obs)
         lay = self.layout
         out = np.array(obs, dtype=np.float32, copy=True).ravel()
-        write_belief_channels(lay, out, b, np.asarray(view.position, dtype=np.float64),
+        write_belief_channels(lay, out, b, lay.ego_grid(np.asarray(view.position,
+                                                                   dtype=np.float64)),
                               self.grid)
         np.clip(out, 0.0, self.high, out=out)
         shadow_view = dataclasses.replace(view, belief=ReadOnlyBelief(b), config=self.config)

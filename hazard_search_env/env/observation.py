@@ -166,18 +166,19 @@ def global_grid(config: HazardSearchConfig) -> PixelGrid:
                                   config.height / GLOBAL_SHAPE[1]), GLOBAL_SHAPE)
 
 
-def write_belief_channels(layout: ObservationLayout, out: np.ndarray, belief, q: np.ndarray,
+def write_belief_channels(layout: ObservationLayout, out: np.ndarray, belief, ego: PixelGrid,
                           coarse: PixelGrid) -> None:
-    """Write the :data:`BELIEF_CHANNELS` of a robot at ``q`` into the flat observation ``out``.
+    """Write the :data:`BELIEF_CHANNELS` of a robot into the flat observation ``out``.
 
     ``belief`` is anything with ``pixel_maps(grid)`` and ``coarse_maps(grid)`` (an estimator, a
-    :class:`~hazard_search_env.env.views.ReadOnlyBelief`); ``coarse`` is
-    :func:`global_grid` of the config.  Unclipped: the caller clips the whole observation to
-    ``[0, observation_high(config)]``.  The env and a policy that recomputes these channels
-    from a belief of its own (``agents.learned.shadow``) both call this, so they agree bit for
-    bit.
+    :class:`~hazard_search_env.env.views.ReadOnlyBelief`); ``ego`` is
+    ``layout.ego_grid(q)`` at the robot's position ``q`` (the caller's, which the env also
+    uses for the ``ego_outside`` channel); ``coarse`` is :func:`global_grid` of the config.
+    Unclipped: the caller clips the whole observation to ``[0, observation_high(config)]``.
+    The env and a policy that recomputes these channels from a belief of its own
+    (``agents.learned.shadow``) both call this, so they agree bit for bit.
     """
-    tgt, haz = belief.pixel_maps(layout.ego_grid(q))
+    tgt, haz = belief.pixel_maps(ego)
     out[layout["ego_targets"].slice] = tgt
     out[layout["ego_hazards"].slice] = haz
     gt, gh = belief.coarse_maps(coarse)

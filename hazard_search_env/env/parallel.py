@@ -468,8 +468,9 @@ class HazardSearchParallelEnv(ParallelEnv):
         q = self.world.positions[i]
         e = self.estimators[i]
         out = np.zeros(lay.size, dtype=np.float32)
-        write_belief_channels(lay, out, e, q, self._global_grid)
-        out[lay["ego_outside"].slice] = lay.ego_grid(q).centres_outside(cfg.width, cfg.height)
+        ego = lay.ego_grid(q)
+        write_belief_channels(lay, out, e, ego, self._global_grid)
+        out[lay["ego_outside"].slice] = ego.centres_outside(cfg.width, cfg.height)
         known = self.known_robots(i)
         if known.size:
             rel = (self.world.positions[known] - q + lay.ego_extent) / lay.resolution
